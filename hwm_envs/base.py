@@ -23,7 +23,7 @@ INSTRUCTION_MODES = ("default", "paraphrase")
 # (MuJoCo then resets the state itself).
 _FATAL_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
                    mujoco.mjtWarning.mjWARN_BADQVEL)
-_FATAL_WARNING_IDS = np.array([int(w) for w in _FATAL_WARNINGS])
+_FATAL_WARNING_IDS = tuple(int(w) for w in _FATAL_WARNINGS)
 
 
 class HWMEnv(MujocoEnv):
@@ -82,7 +82,8 @@ class HWMEnv(MujocoEnv):
         self.task.bind(self.model, self.robot)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.model.nu,), dtype=np.float32)
         self._keyframe = self.robot.keyframe_qpos(self.model.nq)
-        self._obs = np.zeros(start, dtype=np.float64)
+        self._obs_size = start
+        self._last_obs = np.zeros(start, dtype=np.float32)
         self.instruction = default_instruction(task.name)
         self._episode_return = 0.0
 
@@ -125,7 +126,7 @@ class HWMEnv(MujocoEnv):
         self.task.reset(self.model, self.data, self.robot, self.np_random)
         mujoco.mj_forward(self.model, self.data)
         self._update_derived()
-        self._warning_counts = self.data.warning.number[_FATAL_WARNING_IDS]
+        self._warning_counts = self._fatal_warning_counts()
         return self._observation()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -137,7 +138,7 @@ class HWMEnv(MujocoEnv):
         if error is not None:
             info = {"physics_error": error, "instruction": self.instruction,
                     "is_success": bool(self._episode_return >= self.success_bar)}
-            return self._obs.astype(np.float32), 0.0, True, False, info
+            return self._last_obs.copy(), 0.0, True, False, info
         self._update_derived()
         obs = self._observation()
         reward, terms = self.task.reward(self.data, self.robot)
@@ -198,21 +199,25 @@ class HWMEnv(MujocoEnv):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not math.isfinite(a.sum()) and not np.all(np.isfinite(a)):  # sum: the fast check
+        if not math.isfinite(a @ a) and not np.all(np.isfinite(a)):  # a @ a: the fast check
             bad = np.flatnonzero(~np.isfinite(a)).tolist()
             raise ValueError(f"action contains NaN or inf at indices {bad}")
         return a
 
+    def _fatal_warning_counts(self) -> list[int]:
+        numbers = self.data.warning.number
+        return [int(numbers[i]) for i in _FATAL_WARNING_IDS]
+
     def _physics_error(self) -> str | None:
-        counts = self.data.warning.number[_FATAL_WARNING_IDS]
-        raised = counts > self._warning_counts
+        counts = self._fatal_warning_counts()
+        if counts == self._warning_counts:
+            # No separate finiteness check: MuJoCo's mj_checkPos/Vel/Acc run every substep and
+            # raise exactly these warnings for NaN, inf or values beyond 1e10.
+            return None
+        raised = [w.name for w, now, before in zip(_FATAL_WARNINGS, counts, self._warning_counts,
+                                                   strict=True) if now > before]
         self._warning_counts = counts
-        if raised.any():
-            names = [w.name for w, r in zip(_FATAL_WARNINGS, raised, strict=True) if r]
-            return f"MuJoCo {', '.join(names)} at t={self.data.time:.3f}s: simulation unstable"
-        # No separate finiteness check: MuJoCo's mj_checkPos/Vel/Acc run every substep and raise
-        # exactly these warnings for NaN, inf or values beyond 1e10 (then reset the state).
-        return None
+        return f"MuJoCo {', '.join(raised)} at t={self.data.time:.3f}s: simulation unstable"
 
     def _update_derived(self) -> None:
         # mj_step leaves positions, orientations and site positions one substep old; recompute
@@ -224,6 +229,10 @@ class HWMEnv(MujocoEnv):
             mujoco.mj_subtreeVel(self.model, self.data)
 
     def _observation(self) -> np.ndarray:
-        self.robot.proprio(self.data, self._obs)
-        self.task.write_obs(self.data, self.robot, self._obs[PROPRIO_SIZE:])
-        return self._obs.astype(np.float32)
+        obs = self.robot.proprio(self.data)
+        if self.task.obs_parts:
+            proprio, obs = obs, np.empty(self._obs_size, dtype=np.float32)
+            obs[:PROPRIO_SIZE] = proprio
+            self.task.write_obs(self.data, self.robot, obs[PROPRIO_SIZE:])
+        self._last_obs = obs  # what a physics blow-up returns: the last finite observation
+        return obs

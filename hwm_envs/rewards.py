@@ -104,7 +104,12 @@ def upright(torso_zz: float, margin: float = 1.9) -> float:
                      margin=margin, value_at_margin=0.0)
 
 
-def small_control(actuator_force: np.ndarray) -> float:
-    """HumanoidBench's control term: mean of max(0, 1-(f/10)^2) over actuators, in [0.8, 1]."""
-    per_actuator = tolerance(actuator_force, margin=10.0, sigmoid="quadratic", value_at_margin=0.0)
-    return (4.0 + float(per_actuator.sum()) / per_actuator.size) / 5.0
+def small_control(actuator_force: np.ndarray, margin: float = 10.0) -> float:
+    """HumanoidBench's control term: (4 + mean_i tol(f_i, (0, 0), margin, quadratic, 0)) / 5.
+
+    That tolerance is exactly 1 - min((f/margin)^2, 1); written so, it costs three numpy calls
+    instead of ten on the env's hot path (a test checks it against `tolerance`).
+    """
+    scaled = actuator_force * (1.0 / margin)
+    penalty = float(np.minimum(scaled * scaled, 1.0).sum()) / scaled.size
+    return (5.0 - penalty) / 5.0

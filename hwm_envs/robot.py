@@ -90,29 +90,29 @@ class Robot:
         return qpos
 
     def action_to_ctrl(self, action: np.ndarray) -> np.ndarray:
-        """Maps a validated action in [-1, 1]^19 to position targets (clipped to [-1, 1] first)."""
-        a = np.minimum(np.maximum(action, -1.0), 1.0)
-        return self._centre + a * np.where(a < 0.0, self._scale_neg, self._scale_pos)
+        """Maps a validated action to position targets; +-1 are the joint limits.
+
+        Actions outside [-1, 1] map beyond the limits, where MuJoCo clamps the control to the
+        actuator's ctrlrange: the same as clipping the action, without the cost of doing it.
+        """
+        return self._centre + action * np.where(action < 0.0, self._scale_neg, self._scale_pos)
 
     def ctrl_to_action(self, ctrl: np.ndarray) -> np.ndarray:
         """Inverse of `action_to_ctrl` (used e.g. to hold a pose)."""
         delta = np.asarray(ctrl, dtype=np.float64) - self._centre
         return np.clip(delta / np.where(delta < 0, self._scale_neg, self._scale_pos), -1.0, 1.0)
 
-    def proprio(self, data: mujoco.MjData, out: np.ndarray) -> None:
-        """Writes the 49-d proprioceptive state into `out` (no global x/y position).
+    def proprio(self, data: mujoco.MjData) -> np.ndarray:
+        """The 49-d proprioceptive state (no global x/y position), float32.
 
         Layout: pelvis height, pelvis quaternion (w, x, y, z), joint positions, root linear and
-        angular velocity in the pelvis frame, joint velocities.
+        angular velocity in the pelvis frame, joint velocities. Height, quaternion and joints
+        are the contiguous qpos[2:26]; angular and joint velocities the contiguous qvel[3:25].
         """
-        qpos, qvel = data.qpos, data.qvel
-        out[0] = qpos[2]
-        out[1:5] = qpos[3:7]
-        out[5:24] = qpos[self.joint_qpos]
+        qvel = data.qvel
         rot = data.xmat[self.pelvis_id].reshape(3, 3)
-        out[24:27] = rot.T @ qvel[0:3]  # the free joint's linear velocity is in world frame
-        out[27:30] = qvel[3:6]  # ... its angular velocity is already in the body frame
-        out[30:49] = qvel[self.joint_qvel]
+        # The free joint's linear velocity is in the world frame, its angular one in the body's.
+        return np.concatenate((data.qpos[2:26], rot.T @ qvel[0:3], qvel[3:25]), dtype=np.float32)
 
     def head_height(self, data: mujoco.MjData) -> float:
         return float(data.site_xpos[self.head_site, 2])

@@ -82,9 +82,21 @@ def test_keyframe_action_map_and_humanoidbench_map():
     for env in (keyframe, hb):
         np.testing.assert_allclose(env.robot.action_to_ctrl(np.ones(19)), high)
         np.testing.assert_allclose(env.robot.action_to_ctrl(-np.ones(19)), low)
-        np.testing.assert_allclose(env.robot.action_to_ctrl(5 * np.ones(19)), high)  # clipped
     np.testing.assert_allclose(hb.robot.action_to_ctrl(np.zeros(19)), (low + high) / 2)
     a = np.linspace(-1, 1, 19)
     np.testing.assert_allclose(keyframe.robot.ctrl_to_action(keyframe.robot.action_to_ctrl(a)), a)
     with pytest.raises(ValueError, match="action_map"):
         gym.make("HWM-Stand-v0", action_map="torque")
+
+
+def test_actions_beyond_the_box_act_as_the_limits():
+    """MuJoCo clamps controls to ctrlrange: a = 5 does exactly what a = 1 does."""
+    states = []
+    for scale in (1.0, 5.0):
+        env = gym.make("HWM-Walk-v0")
+        env.reset(seed=0)
+        action = scale * np.where(np.arange(19) % 2 == 0, -1.0, 1.0).astype(np.float32)
+        for _ in range(5):
+            env.step(action)
+        states.append(env.unwrapped.data.qpos.copy())
+    np.testing.assert_array_equal(states[0], states[1])

@@ -1,0 +1,120 @@
+"""The Planner protocol every semantic backend follows, and the helpers they share.
+
+A planner turns an instruction into the paper's expert weights w (`weights`) and, for composite
+instructions, into a Plan of steps (`plan`). Backends differ in how they score experts; they all
+turn scores into weights with the same softmax, w_i = exp(s_i/τ) / Σ_j exp(s_j/τ), τ = 0.3.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection, Mapping, Sequence
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from hwm_agents.semantic.cards import ExpertCard
+from hwm_agents.semantic.plan import Plan
+
+TAU = 0.3
+"""The paper's planner temperature (§4.1)."""
+
+MAX_INSTRUCTION_CHARS = 2000
+
+
+class PlannerFallbackWarning(UserWarning):
+    """A planner could not use its backend and answered with its fallback instead."""
+
+
+@runtime_checkable
+class Planner(Protocol):
+    """Maps an instruction to weights over experts and to a plan of steps."""
+
+    name: str
+
+    def weights(self, instruction: str, cards: Sequence[ExpertCard]) -> dict[str, float]:
+        """A distribution over `cards` (keys in card order, >= 0, sums to 1)."""
+        ...
+
+    def plan(
+        self,
+        instruction: str,
+        cards: Sequence[ExpertCard],
+        targets: Collection[str] = (),
+        predicates: Collection[str] = (),
+        *,
+        image: Any = None,
+    ) -> Plan:
+        """An ordered plan whose names all come from `cards`, `targets` and `predicates`."""
+        ...
+
+
+def check_temperature(temperature: float) -> float:
+    if isinstance(temperature, bool) or not isinstance(temperature, (int, float)):
+        raise TypeError(f"temperature must be a number, got {temperature!r}")
+    if not math.isfinite(temperature) or temperature <= 0:
+        raise ValueError(f"temperature must be finite and > 0 (paper: 0.3), got {temperature}")
+    return float(temperature)
+
+
+def softmax_weights(
+    names: Sequence[str], scores: Sequence[float], temperature: float = TAU
+) -> dict[str, float]:
+    """softmax(scores / temperature) as {name: weight}, computed stably in float64."""
+    s = np.asarray(scores, dtype=np.float64) / check_temperature(temperature)
+    if s.shape != (len(names),) or not np.all(np.isfinite(s)):
+        raise ValueError(f"need one finite score per name, got {list(scores)} for {list(names)}")
+    e = np.exp(s - s.max())
+    w = e / e.sum()
+    return {name: float(x) for name, x in zip(names, w, strict=True)}
+
+
+def uniform_weights(names: Sequence[str]) -> dict[str, float]:
+    return {name: 1.0 / len(names) for name in names}
+
+
+def check_instruction(instruction: str) -> str:
+    """The instruction stripped; rejects non-strings, empty and oversized text."""
+    if not isinstance(instruction, str):
+        raise TypeError(f"instruction must be a string, got {type(instruction).__name__}")
+    text = " ".join(instruction.split())
+    if not text:
+        raise ValueError("instruction is empty; say what the robot should do")
+    if len(text) > MAX_INSTRUCTION_CHARS:
+        raise ValueError(
+            f"instruction has {len(text)} characters; at most {MAX_INSTRUCTION_CHARS} are planned"
+        )
+    return text
+
+
+def check_names(names: Collection[str] | Mapping[str, Any], what: str) -> tuple[str, ...]:
+    """Target or predicate names as a tuple; a mapping (env.targets()) gives its keys."""
+    if isinstance(names, (str, bytes)) or not isinstance(names, Collection):
+        raise TypeError(f"{what} must be a collection of names, got {type(names).__name__}")
+    out = tuple(names)
+    for name in out:
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"{what} holds {name!r}; names must be non-empty strings")
+    if len(set(out)) != len(out):
+        raise ValueError(f"{what} holds duplicates: {list(out)}")
+    return out
+
+
+BACKENDS = ("embedding", "http", "uniform")
+
+
+def make_planner(backend: str = "embedding", **kwargs: Any) -> Planner:
+    """Build a planner by backend name; kwargs go to its constructor."""
+    if backend == "embedding":
+        from hwm_agents.semantic.embedding import EmbeddingPlanner
+
+        return EmbeddingPlanner(**kwargs)
+    if backend == "http":
+        from hwm_agents.semantic.http_chat import HTTPChatPlanner
+
+        return HTTPChatPlanner(**kwargs)
+    if backend == "uniform":
+        from hwm_agents.semantic.uniform import UniformPlanner
+
+        return UniformPlanner(**kwargs)
+    raise ValueError(f"unknown planner backend {backend!r}; choose one of {list(BACKENDS)}")

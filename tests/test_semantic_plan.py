@@ -1,0 +1,158 @@
+"""Cards, plans and the shared planner helpers: validation, JSON, the uniform ablation."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from hwm_agents.experts import library_cards
+from hwm_agents.semantic import (
+    ExpertCard,
+    Plan,
+    PlanError,
+    PlanStep,
+    UniformPlanner,
+    make_planner,
+    softmax_weights,
+)
+from hwm_agents.semantic.base import check_instruction, check_names
+
+CARDS = library_cards()
+DOOR_TARGETS = ("door_handle", "doorway")
+DOOR_PREDICATES = ("near_handle", "handle_turned", "door_open", "passed_door", "upright")
+
+
+def one_hot(name: str) -> dict[str, float]:
+    return {card.name: float(card.name == name) for card in CARDS}
+
+
+def door_plan() -> Plan:
+    steps = (
+        PlanStep(one_hot("walk"), "near_handle", {}, "walk to the door"),
+        PlanStep(one_hot("reach"), "handle_turned", {"goal_rel": "door_handle"}, "press it"),
+        PlanStep(one_hot("walk"), "passed_door", {}, "walk through"),
+    )
+    return Plan(
+        "walk to the door, press it, walk through",
+        one_hot("walk"),
+        steps,
+        "test",
+        {"note": "hand-made"},
+    )
+
+
+def test_library_cards_are_the_four_experts() -> None:
+    by_name = {card.name: card for card in CARDS}
+    assert sorted(by_name) == ["reach", "run", "stand", "walk"]
+    assert by_name["reach"].target_slot == "goal_rel"
+    assert by_name["reach"].obs_parts == ("proprio", "goal_rel")
+    for name in ("stand", "walk", "run"):
+        assert by_name[name].obs_parts == ("proprio",) and by_name[name].target_slot is None
+    assert all(card.description and card.aliases for card in CARDS)
+
+
+def test_card_validation_names_the_problem(tmp_path) -> None:
+    with pytest.raises(ValueError, match="lower_snake_case"):
+        ExpertCard("Walk", "walk forward")
+    with pytest.raises(ValueError, match="description"):
+        ExpertCard("walk", "  ")
+    with pytest.raises(ValueError, match="target_slot"):
+        ExpertCard("reach", "reach", obs_parts=("proprio",), target_slot="goal_rel")
+    with pytest.raises(TypeError, match="list of strings"):
+        ExpertCard("walk", "walk", aliases="stroll")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="unknown keys"):
+        ExpertCard.from_dict({"name": "walk", "description": "walk", "alias": ["stroll"]})
+    card = ExpertCard.from_dict(
+        {"name": "walk", "description": "walk", "weights_file": "w.safetensors"},
+        ignore_unknown=True,
+    )
+    assert card == ExpertCard.from_dict(card.to_dict())
+    bad = tmp_path / "card.json"
+    bad.write_text("{not json")
+    with pytest.raises(ValueError, match=str(bad)):
+        ExpertCard.from_json_file(bad)
+
+
+def test_plan_round_trips_through_json() -> None:
+    plan = door_plan().validate(CARDS, DOOR_TARGETS, DOOR_PREDICATES)
+    text = plan.to_json()
+    json.loads(text)
+    again = Plan.from_json(text)
+    assert again == plan
+    assert again.experts == ("walk", "reach", "walk")
+
+
+@pytest.mark.parametrize(
+    ("mutate", "message"),
+    [
+        (lambda d: d["steps"][0].update(until="flying"), "unknown predicate 'flying'"),
+        (lambda d: d["steps"][1]["binding"].update(goal_rel="window"), "unknown target"),
+        (lambda d: d["steps"][1].update(binding={"handle_rel": "door_handle"}), "not a target"),
+        (lambda d: d["steps"][0]["weights"].update(fly=0.0), "expected exactly"),
+    ],
+)
+def test_plan_validation_rejects_unknown_names(mutate, message) -> None:
+    data = door_plan().to_dict()
+    mutate(data)
+    with pytest.raises(PlanError, match=message):
+        Plan.from_dict(data).validate(CARDS, DOOR_TARGETS, DOOR_PREDICATES)
+
+
+@pytest.mark.parametrize(
+    "weights",
+    [{}, {"walk": 0.5}, {"walk": 1.5, "run": -0.5}, {"walk": math.nan}, {"walk": "1"}],
+)
+def test_step_weights_must_be_a_distribution(weights) -> None:
+    with pytest.raises(PlanError):
+        PlanStep(weights)
+
+
+def test_plan_json_errors_are_clear() -> None:
+    with pytest.raises(PlanError, match="not valid JSON"):
+        Plan.from_json("{")
+    with pytest.raises(PlanError, match="lacks keys"):
+        Plan.from_json('{"instruction": "x"}')
+    with pytest.raises(PlanError, match="at least one"):
+        Plan("x", one_hot("walk"), (), "test")
+
+
+def test_softmax_is_the_papers_formula() -> None:
+    w = softmax_weights(["a", "b", "c"], [0.9, 0.5, 0.1], temperature=0.3)
+    z = sum(math.exp(s / 0.3) for s in (0.9, 0.5, 0.1))
+    assert w == pytest.approx(
+        {"a": math.exp(3) / z, "b": math.exp(0.5 / 0.3) / z, "c": math.exp(0.1 / 0.3) / z}
+    )
+    assert softmax_weights(["a", "b"], [1000.0, 0.0])["a"] == pytest.approx(1.0)  # no overflow
+    for bad in (0.0, -1.0, math.inf):
+        with pytest.raises(ValueError, match="temperature"):
+            softmax_weights(["a"], [1.0], temperature=bad)
+
+
+def test_input_checks() -> None:
+    assert check_instruction("  walk \n forward ") == "walk forward"
+    with pytest.raises(ValueError, match="empty"):
+        check_instruction("   ")
+    with pytest.raises(TypeError):
+        check_instruction(None)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="characters"):
+        check_instruction("walk " * 1000)
+    assert check_names({"goal": (0, 0, 1)}, "targets") == ("goal",)
+    with pytest.raises(TypeError):
+        check_names("goal", "targets")
+    with pytest.raises(ValueError, match="duplicates"):
+        check_names(["goal", "goal"], "targets")
+
+
+def test_uniform_planner_is_the_ablation() -> None:
+    planner = make_planner("uniform")
+    assert isinstance(planner, UniformPlanner)
+    plan = planner.plan("open the door and walk through it", CARDS, DOOR_TARGETS, DOOR_PREDICATES)
+    assert plan.weights == {card.name: 0.25 for card in CARDS}
+    assert len(plan.steps) == 1 and plan.steps[0].until is None and not plan.steps[0].binding
+    assert planner.weights("anything", CARDS) == plan.weights
+    with pytest.raises(ValueError, match="empty"):
+        planner.plan("", CARDS)
+    with pytest.raises(ValueError, match="unknown planner backend"):
+        make_planner("gpt")

@@ -1,0 +1,129 @@
+"""The `hwm-zoo` command line: one subcommand per job (`plan`, and those other modules add).
+
+A subcommand is a function that adds its parser (`_add_plan`) and a handler it sets as
+`func`; `main` dispatches. Handlers import what they need, so `hwm-zoo --help` stays instant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+
+Handler = Callable[[argparse.Namespace], int]
+
+
+def _add_plan(sub: argparse._SubParsersAction) -> None:
+    from hwm_agents.semantic.base import BACKENDS, TAU
+    from hwm_agents.semantic.http_chat import DEFAULT_API_KEY_ENV
+    from hwm_agents.semantic.vocabulary import HWM_TASKS
+
+    p = sub.add_parser(
+        "plan",
+        help="map an instruction to expert weights and a plan",
+        description="Print the expert weights and the plan the semantic layer makes for an "
+        "instruction, using the shipped expert library's cards.",
+    )
+    p.add_argument("instruction", help='e.g. "open the door and walk through it"')
+    p.add_argument("--backend", choices=BACKENDS, default="embedding", help="default: embedding")
+    p.add_argument(
+        "--task",
+        choices=[*HWM_TASKS, "all"],
+        default="all",
+        help="whose targets and predicates the plan may use (default: all tasks')",
+    )
+    p.add_argument("--temperature", type=float, default=TAU, help=f"softmax τ (default {TAU})")
+    p.add_argument("--json", action="store_true", help="print the plan as JSON")
+    http = p.add_argument_group("http backend")
+    http.add_argument(
+        "--base-url", help="OpenAI-compatible API root, e.g. http://127.0.0.1:11434/v1"
+    )
+    http.add_argument("--model", help="served model name, e.g. llama3.2")
+    http.add_argument(
+        "--api-key-env",
+        default=DEFAULT_API_KEY_ENV,
+        help=f"environment variable with the API key (default {DEFAULT_API_KEY_ENV})",
+    )
+    http.add_argument("--timeout", type=float, default=10.0, help="seconds per attempt")
+    http.add_argument("--max-retries", type=int, default=2)
+    p.set_defaults(func=_plan, parser=p)
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from hwm_agents.experts import library_cards
+    from hwm_agents.semantic.base import make_planner
+    from hwm_agents.semantic.vocabulary import task_names
+
+    options: dict[str, object] = {}
+    if args.backend in ("embedding", "http"):
+        options["temperature"] = args.temperature
+    if args.backend == "http":
+        if not args.base_url or not args.model:
+            args.parser.error("--backend http needs --base-url and --model")
+        options.update(
+            base_url=args.base_url,
+            model=args.model,
+            api_key_env=args.api_key_env,
+            timeout=args.timeout,
+            max_retries=args.max_retries,
+        )
+    try:
+        planner = make_planner(args.backend, **options)
+        targets, predicates = task_names(args.task)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            plan = planner.plan(args.instruction, library_cards(), targets, predicates)
+    except (ValueError, TypeError, FileNotFoundError) as err:
+        print(f"hwm-zoo plan: error: {err}", file=sys.stderr)
+        return 2
+    for warning in caught:
+        print(f"warning: {warning.message}", file=sys.stderr)
+    if args.json:
+        print(plan.to_json())
+        return 0
+    print(f"instruction: {plan.instruction}")
+    print(f"backend: {plan.backend}" + (" (fallback)" if "fallback" in plan.metadata else ""))
+    if plan.metadata.get("low_confidence"):
+        print("low confidence: no expert matches this instruction well")
+    print("weights: " + "  ".join(f"{n}={w:.3f}" for n, w in plan.weights.items()))
+    print("plan:")
+    implied = set(plan.metadata.get("implied_steps", ()))
+    for i, step in enumerate(plan.steps, 1):
+        binding = ", ".join(f"{slot} <- {target}" for slot, target in step.binding.items())
+        print(
+            f"  {i}. {step.expert:<6} until {step.until or 'episode end'}"
+            + (f"  [{binding}]" if binding else "")
+            + (f'  "{step.clause}"' if step.clause else "")
+            + ("  (implied)" if i - 1 in implied else "")
+        )
+        print("     weights: " + "  ".join(f"{n}={w:.3f}" for n, w in step.weights.items()))
+    return 0
+
+
+SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [_add_plan]
+"""Parser builders, one per subcommand; add yours here."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hwm-zoo", description="HWM agent zoo: plan instructions, train, compare."
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add in SUBCOMMANDS:
+        add(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    handler: Handler | None = getattr(args, "func", None)
+    if handler is None:
+        parser.print_help()
+        return 0
+    return handler(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
