@@ -13,7 +13,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from hwm_agents.semantic.cards import ExpertCard
+from hwm_agents.semantic.cards import ExpertCard, check_cards
 from hwm_agents.semantic.plan import Plan
 
 TAU = 0.3
@@ -98,6 +98,18 @@ def check_names(names: Collection[str] | Mapping[str, Any], what: str) -> tuple[
     if len(set(out)) != len(out):
         raise ValueError(f"{what} holds duplicates: {list(out)}")
     return out
+
+
+def check_plan_inputs(
+    instruction: str,
+    cards: Sequence[ExpertCard],
+    targets: Collection[str] | Mapping[str, Any],
+    predicates: Collection[str] | Mapping[str, Any],
+) -> tuple[str, tuple[ExpertCard, ...], tuple[str, ...], tuple[str, ...]]:
+    """What every `Planner.plan` validates first: the instruction, cards, target and predicate
+    names (a mapping such as `env.targets()` gives its keys)."""
+    return (check_instruction(instruction), tuple(check_cards(cards)),
+            check_names(targets, "targets"), check_names(predicates, "predicates"))
 
 
 BACKENDS = ("embedding", "http", "uniform")

@@ -32,7 +32,7 @@ import numpy as np
 from hwm_agents.semantic.base import (
     TAU,
     check_instruction,
-    check_names,
+    check_plan_inputs,
     check_temperature,
     softmax_weights,
 )
@@ -187,10 +187,8 @@ class EmbeddingPlanner:
         image: Any = None,
     ) -> Plan:
         """Plan `instruction` over `cards`; steps bind only `targets`, wait only on `predicates`."""
-        text = check_instruction(instruction)
-        cards = check_cards(cards)
-        targets = check_names(targets, "targets")
-        predicates = check_names(predicates, "predicates")
+        text, cards, targets, predicates = check_plan_inputs(instruction, cards, targets,
+                                                             predicates)
         names = [card.name for card in cards]
 
         clauses = split_clauses(text)

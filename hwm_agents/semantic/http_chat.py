@@ -39,12 +39,11 @@ from hwm_agents.semantic.base import (
     TAU,
     Planner,
     PlannerFallbackWarning,
-    check_instruction,
-    check_names,
+    check_plan_inputs,
     check_temperature,
     softmax_weights,
 )
-from hwm_agents.semantic.cards import ExpertCard, check_cards
+from hwm_agents.semantic.cards import ExpertCard
 from hwm_agents.semantic.plan import Plan, PlanStep
 from hwm_agents.semantic.vocabulary import HWM_VOCABULARY, Vocabulary
 
@@ -174,10 +173,8 @@ class HTTPChatPlanner:
         image: Any = None,
     ) -> Plan:
         """Ask the endpoint; on any failure return the fallback's plan, saying why."""
-        text = check_instruction(instruction)
-        cards = check_cards(cards)
-        targets = check_names(targets, "targets")
-        predicates = check_names(predicates, "predicates")
+        text, cards, targets, predicates = check_plan_inputs(instruction, cards, targets,
+                                                             predicates)
         image_url = _image_data_url(image) if image is not None and self.vision else None
         messages = self.messages(text, cards, targets, predicates, image_url)
         start = time.perf_counter()

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Collection, Sequence
 from typing import Any
 
-from hwm_agents.semantic.base import check_instruction, check_names, uniform_weights
+from hwm_agents.semantic.base import check_instruction, check_plan_inputs, uniform_weights
 from hwm_agents.semantic.cards import ExpertCard, check_cards
 from hwm_agents.semantic.plan import Plan, PlanStep
 
@@ -32,10 +32,8 @@ class UniformPlanner:
         *,
         image: Any = None,
     ) -> Plan:
-        text = check_instruction(instruction)
-        cards = check_cards(cards)
-        targets = check_names(targets, "targets")
-        predicates = check_names(predicates, "predicates")
+        text, cards, targets, predicates = check_plan_inputs(instruction, cards, targets,
+                                                             predicates)
         weights = uniform_weights([card.name for card in cards])
         plan = Plan(
             text,
