@@ -1,15 +1,15 @@
 """Env throughput: HWM env steps/s against raw physics of the same model and Humanoid-v5.
 
-For each task, with random and with zero actions, in one process and one thread, three things
-are stepped in lockstep, one step of each in turn, so that load from elsewhere on the machine
-hits all three alike:
+For each task, with random and with zero actions, in one process and one thread, three loops run
+in alternating blocks of `--block` steps (so that slow drift and load from elsewhere on the
+machine hit all three alike, while each loop runs hot, as a user's would):
 - `env`: `gym.make(id)` (the wrappers a user gets), resets included;
-- `raw`: bare `mj_step(nstep=10)` on a second `MjData` of the same model, fed the env's controls
-  and re-synchronised to the env's state at each reset, so it does exactly the env's physics
-  (the floor for any env on this model);
+- `raw`: bare `mj_step(nstep=10)` on a second `MjData` of the same model, replaying the env
+  block's controls from the same start state and jumping to the env's reset states where it
+  reset, so it does exactly the env's physics (the floor for any env on this model);
 - `Humanoid-v5`: Gymnasium's humanoid (5 substeps per step to our 10), the outside reference.
 
-    python benchmarks/env_speed.py [--steps 5000] [--tasks HWM-Walk-v0 ...] [--json out.json]
+    python benchmarks/env_speed.py [--steps 6000] [--block 500] [--tasks HWM-Walk-v0 ...]
 """
 
 from __future__ import annotations
@@ -29,14 +29,14 @@ import numpy as np
 import hwm_envs
 
 
-def lockstep(env_id: str, mode: str, steps: int, seed: int = 0) -> dict[str, float]:
+def blocks(env_id: str, mode: str, steps: int, block: int, seed: int = 0) -> dict[str, float]:
     """Seconds spent in `steps` steps of the env, of raw physics, and of Humanoid-v5."""
     env, ref = gym.make(env_id), gym.make("Humanoid-v5")
     env.reset(seed=seed)
     ref.reset(seed=seed)
     base = env.unwrapped
-    model, raw = base.model, mujoco.MjData(base.model)
-    mujoco.mj_copyData(raw, model, base.data)
+    model, data = base.model, base.data
+    raw = mujoco.MjData(model)
     rng = np.random.default_rng(seed)
     if mode == "random":
         acts = rng.uniform(-1, 1, (steps, 19)).astype(np.float32)
@@ -45,39 +45,50 @@ def lockstep(env_id: str, mode: str, steps: int, seed: int = 0) -> dict[str, flo
         acts, ref_acts = np.zeros((steps, 19), np.float32), np.zeros((steps, 17), np.float32)
     ctrls = np.array([base.robot.action_to_ctrl(a) for a in acts])
     clock = time.perf_counter
-    t_env = t_raw = t_ref = 0.0
-    for i in range(steps):
+    spent = {"env": 0.0, "raw": 0.0, "ref": 0.0}
+    for first in range(0, steps, block):
+        last = min(first + block, steps)
+        start_state = mujoco.MjData(model)
+        mujoco.mj_copyData(start_state, model, data)
+        resets: dict[int, mujoco.MjData] = {}
         start = clock()
-        _, _, terminated, truncated, _ = env.step(acts[i])
-        if terminated or truncated:
-            env.reset()
-        t_env += clock() - start
+        for i in range(first, last):
+            _, _, terminated, truncated, _ = env.step(acts[i])
+            if terminated or truncated:
+                env.reset()
+                resets[i] = copy = mujoco.MjData(model)
+                mujoco.mj_copyData(copy, model, data)  # (copying is inside the env's clock)
+        spent["env"] += clock() - start
+
+        mujoco.mj_copyData(raw, model, start_state)
+        start = clock()
+        for i in range(first, last):
+            raw.ctrl[:] = ctrls[i]
+            mujoco.mj_step(model, raw, nstep=base.frame_skip)
+            if i in resets:
+                mujoco.mj_copyData(raw, model, resets[i])
+        spent["raw"] += clock() - start
 
         start = clock()
-        raw.ctrl[:] = ctrls[i]
-        mujoco.mj_step(model, raw, nstep=base.frame_skip)
-        t_raw += clock() - start
-        if terminated or truncated:  # outside the clock: re-sync to the env's reset state
-            mujoco.mj_copyData(raw, model, base.data)
-
-        start = clock()
-        _, _, ref_terminated, ref_truncated, _ = ref.step(ref_acts[i])
-        if ref_terminated or ref_truncated:
-            ref.reset()
-        t_ref += clock() - start
+        for i in range(first, last):
+            _, _, terminated, truncated, _ = ref.step(ref_acts[i])
+            if terminated or truncated:
+                ref.reset()
+        spent["ref"] += clock() - start
     env.close()
     ref.close()
-    return {"env": t_env, "raw": t_raw, "ref": t_ref}
+    return spent
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=5000)
+    parser.add_argument("--steps", type=int, default=6000)
+    parser.add_argument("--block", type=int, default=500)
     parser.add_argument("--tasks", nargs="*", default=list(hwm_envs.ENV_IDS))
     parser.add_argument("--json", default=None, help="also write the results here")
     args = parser.parse_args()
-    if args.steps <= 0:
-        parser.error("--steps must be positive")
+    if args.steps <= 0 or args.block <= 0:
+        parser.error("--steps and --block must be positive")
     try:
         import threadpoolctl
 
@@ -88,7 +99,7 @@ def main() -> None:
     rows = []
     for mode in ("random", "zero"):
         for env_id in args.tasks:
-            t = lockstep(env_id, mode, args.steps)
+            t = blocks(env_id, mode, args.steps, args.block)
             env_rate, raw_rate, ref_rate = (args.steps / t[k] for k in ("env", "raw", "ref"))
             rows.append({"task": env_id, "actions": mode, "env_steps_per_s": round(env_rate),
                          "raw_physics_steps_per_s": round(raw_rate),
@@ -97,7 +108,8 @@ def main() -> None:
                          "env_vs_humanoid_v5": round(env_rate / ref_rate, 2)})
 
     print(f"# env speed: {platform.machine()}, {os.cpu_count()} cores, mujoco "
-          f"{mujoco.__version__}, gymnasium {gym.__version__}, {args.steps} lockstep steps")
+          f"{mujoco.__version__}, gymnasium {gym.__version__}, {args.steps} steps in blocks of "
+          f"{args.block}")
     print("| task | actions | env steps/s | raw mj_step x10 /s | env cost over raw | "
           "Humanoid-v5 steps/s | env / Humanoid-v5 |")
     print("|---|---|---|---|---|---|---|")
