@@ -216,7 +216,9 @@ class HWMEnv(MujocoEnv):
             return None
         raised = [w.name for w, now, before in zip(_FATAL_WARNINGS, counts, self._warning_counts,
                                                    strict=True) if now > before]
-        self._warning_counts = counts
+        self._warning_counts = counts  # (counts also fall when someone resets the MjData)
+        if not raised:
+            return None
         return f"MuJoCo {', '.join(raised)} at t={self.data.time:.3f}s: simulation unstable"
 
     def _update_derived(self) -> None:
