@@ -107,7 +107,7 @@ SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [_add_plan]
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="hwm-zoo", description="HWM agent zoo: plan instructions, train, compare."
+        prog="hwm-zoo", description="HWM agent zoo command line (subcommands so far: plan)."
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for add in SUBCOMMANDS:
