@@ -98,3 +98,10 @@ def test_standing_upright_and_small_control_constants():
     assert rewards.small_control(forces) == pytest.approx((4 + (1 + 0.75 + 0 + 0) / 4) / 5)
     assert rewards.small_control(np.zeros(19)) == 1.0
     assert rewards.small_control(np.full(19, 100.0)) == pytest.approx(0.8)
+
+
+def test_small_control_equals_the_tolerance_it_stands_for():
+    forces = np.random.default_rng(0).normal(0, 12, size=(50, 19))
+    for f in forces:
+        per_actuator = tolerance(f, (0.0, 0.0), 10.0, "quadratic", 0.0)
+        assert rewards.small_control(f) == pytest.approx((4 + per_actuator.mean()) / 5, abs=1e-12)
