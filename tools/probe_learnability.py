@@ -55,10 +55,10 @@ class StandShaping(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
-def make(scale: float, shaped: bool):
+def make(scale: float, shaped: bool, posture: float = 0.05):
     def thunk():
         env = ScaledActions(gym.make("HWM-Stand-v0"), scale)
-        return StandShaping(env) if shaped else env
+        return StandShaping(env, posture=posture) if shaped else env
     return thunk
 
 
@@ -85,16 +85,21 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=1_000_000)
     parser.add_argument("--envs", type=int, default=4)
     parser.add_argument("--action-scale", type=float, default=0.3)
+    parser.add_argument("--posture", type=float, default=0.05, help="posture penalty weight")
+    parser.add_argument("--n-steps", type=int, default=1024, help="PPO rollout length per env")
+    parser.add_argument("--batch-size", type=int, default=1024)
+    parser.add_argument("--epochs", type=int, default=5)
+    parser.add_argument("--log-std-init", type=float, default=-1.0)
     parser.add_argument("--eval-every", type=int, default=200_000)
     parser.add_argument("--out", default="runs/probe_stand")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     os.makedirs(args.out, exist_ok=True)
-    venv = VecMonitor(SubprocVecEnv([make(args.action_scale, True)] * args.envs))
-    model = PPO("MlpPolicy", venv, n_steps=1024, batch_size=1024, n_epochs=5, learning_rate=3e-4,
-                gamma=0.99, gae_lambda=0.95, clip_range=0.2, ent_coef=0.0, seed=args.seed,
-                policy_kwargs={"net_arch": [256, 256], "log_std_init": -1.0}, device="cpu",
-                verbose=0)
+    venv = VecMonitor(SubprocVecEnv([make(args.action_scale, True, args.posture)] * args.envs))
+    model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=args.batch_size,
+                n_epochs=args.epochs, learning_rate=3e-4, gamma=0.99, gae_lambda=0.95,
+                clip_range=0.2, ent_coef=0.0, seed=args.seed, device="cpu", verbose=0,
+                policy_kwargs={"net_arch": [256, 256], "log_std_init": args.log_std_init})
     log = []
     start = time.time()
     while model.num_timesteps < args.steps:
