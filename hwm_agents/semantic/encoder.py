@@ -154,11 +154,14 @@ class MiniLMEncoder:
                 out[start : start + len(batch)] = self._embed(ids, mask).numpy()
         return out
 
+    def _norm(self, x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+        return F.layer_norm(x, (self.dim,), weight, bias, eps=self.eps)
+
     def _embed(self, ids: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         batch, length = ids.shape
         heads, head_dim = self.num_heads, self.dim // self.num_heads
         x = F.embedding(ids, self._word) + self._pos[:length] + self._type0
-        x = F.layer_norm(x, (self.dim,), *self._emb_norm, eps=self.eps)
+        x = self._norm(x, *self._emb_norm)
         attn_mask = mask[:, None, None, :]  # keys only: padded positions are never attended to
 
         def split(t: torch.Tensor) -> torch.Tensor:
@@ -170,21 +173,10 @@ class MiniLMEncoder:
             v = split(F.linear(x, p.v_w, p.v_b))
             a = F.scaled_dot_product_attention(q, k, v, attn_mask=attn_mask)
             a = a.transpose(1, 2).reshape(batch, length, self.dim)
-            x = F.layer_norm(
-                x + F.linear(a, p.attn_out_w, p.attn_out_b),
-                (self.dim,),
-                p.attn_norm_w,
-                p.attn_norm_b,
-                eps=self.eps,
-            )
+            a = F.linear(a, p.attn_out_w, p.attn_out_b)
+            x = self._norm(x + a, p.attn_norm_w, p.attn_norm_b)
             h = F.gelu(F.linear(x, p.ff_in_w, p.ff_in_b))
-            x = F.layer_norm(
-                x + F.linear(h, p.ff_out_w, p.ff_out_b),
-                (self.dim,),
-                p.ff_norm_w,
-                p.ff_norm_b,
-                eps=self.eps,
-            )
+            x = self._norm(x + F.linear(h, p.ff_out_w, p.ff_out_b), p.ff_norm_w, p.ff_norm_b)
         m = mask.unsqueeze(-1).to(x.dtype)
         pooled = (x * m).sum(1) / m.sum(1).clamp(min=1e-9)
         return F.normalize(pooled, p=2.0, dim=1)
