@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import inspect
+import json
 from typing import Any
 
 from hwm_envs.base import HWMEnv
@@ -39,3 +41,41 @@ def make_task_env(task_name: str, **kwargs: Any) -> HWMEnv:
     env_kwargs = {k: v for k, v in kwargs.items() if k in _ENV_KWARGS}
     task_kwargs = {k: v for k, v in kwargs.items() if k not in _ENV_KWARGS}
     return HWMEnv(task_cls(**task_kwargs), **env_kwargs)
+
+
+def _task_of(env_id: str) -> type[Task]:
+    if env_id not in ENV_IDS:
+        raise ValueError(f"unknown HWM env id {env_id!r}; known: {sorted(ENV_IDS)}")
+    return TASKS[ENV_IDS[env_id][0]]
+
+
+def obs_layout_of(env_id: str) -> dict[str, tuple[int, int]]:
+    """The observation layout of `env_id` as {part: (start, stop)}, without building the env."""
+    from hwm_envs.base import PROPRIO_SIZE
+
+    layout, start = {}, 0
+    for name, size in (("proprio", PROPRIO_SIZE), *_task_of(env_id).obs_parts):
+        layout[name] = (start, start + size)
+        start += size
+    return layout
+
+
+def layout_hash(env_id: str) -> str:
+    """sha256 of `env_id`'s observation layout: a policy trained on another layout is refused."""
+    text = json.dumps({"env_id": env_id, "layout": obs_layout_of(env_id)}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def model_fingerprint(env_id: str) -> str:
+    """sha256 over the MJCF files `env_id` is built from (its scene and every asset it shares).
+
+    A change here means the physics an expert was trained on changed: retrain it.
+    """
+    from hwm_envs.base import ASSETS
+
+    scene = _task_of(env_id).scene
+    digest = hashlib.sha256()
+    for path in sorted(ASSETS.glob("*.xml")):
+        if path.name in (scene, "h1.xml", "common.xml"):
+            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()

@@ -101,7 +101,48 @@ def _plan(args: argparse.Namespace) -> int:
     return 0
 
 
-SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [_add_plan]
+def _add_train_expert(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "train-expert",
+        help="train (or resume) a library expert from its YAML recipe",
+        description="Train expert NAME with SB3 PPO from zoo/experts/NAME/train.yaml, with "
+        "periodic checkpoints in --run-dir; at the step budget the best evaluated policy is "
+        "published to the library and the manifest rewritten.",
+    )
+    p.add_argument("name", help="expert name: a folder of zoo/experts (stand, walk, run, reach)")
+    p.add_argument("--steps", type=int, help="total env steps (default: the recipe's)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
+    p.add_argument("--run-dir", help="default: runs/experts/NAME")
+    p.add_argument("--config", help="recipe YAML (default: zoo/experts/NAME/train.yaml)")
+    p.add_argument("--no-publish", action="store_true", help="do not copy into the library")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a recipe key (repeatable), e.g. --set envs=4")
+    p.set_defaults(func=_train_expert)
+
+
+def _train_expert(args: argparse.Namespace) -> int:
+    from hwm_agents.common.config import ConfigError
+    from hwm_agents.experts.train import recipe_path, train_expert
+
+    if args.config is None and not recipe_path(args.name).is_file():
+        print(f"hwm-zoo train-expert: error: no recipe {recipe_path(args.name)}", file=sys.stderr)
+        return 2
+    if args.steps is not None and args.steps < 1:
+        print("hwm-zoo train-expert: error: --steps must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        run = train_expert(args.name, steps=args.steps, resume=args.resume,
+                           run_dir=args.run_dir, config=args.config,
+                           overrides=tuple(args.overrides), publish=not args.no_publish,
+                           log=lambda row: print(row, flush=True))
+    except (ConfigError, FileExistsError, FileNotFoundError, ValueError) as err:
+        print(f"hwm-zoo train-expert: error: {err}", file=sys.stderr)
+        return 2
+    print(f"run folder: {run}")
+    return 0
+
+
+SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [_add_plan, _add_train_expert]
 """Parser builders, one per subcommand; add yours here."""
 
 

@@ -1,0 +1,105 @@
+"""The protocol every agent offers, so the leaderboard and other people's code treat them alike.
+
+    agent = TDMPC2(env, config)
+    agent.learn(total_steps, callback=...)      # continues where a loaded agent stopped
+    action = agent.act(obs, deterministic=True)
+    agent.save(path); TDMPC2.load(path, env)    # safetensors + JSON; nothing is unpickled
+    agent.evaluate(env, episodes)               # -> EvalResult(returns, lengths, successes)
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hwm_agents.common.evaluation import EvalResult, run_episodes
+
+
+@dataclass
+class TrainEvent:
+    """What a `learn()` callback sees after each finished episode (return False to stop)."""
+
+    step: int
+    episode: int
+    episode_return: float
+    episode_length: int
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+Callback = Callable[["Agent", TrainEvent], bool | None]
+
+
+def check_box_env(env: gym.Env) -> tuple[int, int]:
+    """(obs_dim, action_dim) of an env with flat Box spaces and finite action bounds."""
+    obs_space, act_space = env.observation_space, env.action_space
+    if not isinstance(obs_space, gym.spaces.Box) or len(obs_space.shape) != 1:
+        raise TypeError(f"needs a flat Box observation space, got {obs_space}")
+    if not isinstance(act_space, gym.spaces.Box) or len(act_space.shape) != 1:
+        raise TypeError(f"needs a flat Box action space, got {act_space}")
+    if not (np.all(np.isfinite(act_space.low)) and np.all(np.isfinite(act_space.high))):
+        raise ValueError(f"the action space must be bounded, got {act_space}")
+    return int(obs_space.shape[0]), int(act_space.shape[0])
+
+
+class ActionRescaler:
+    """Agents act in [-1, 1]^A; this maps to and from the env's Box bounds."""
+
+    def __init__(self, space: gym.spaces.Box) -> None:
+        self.low = space.low.astype(np.float32)
+        self.high = space.high.astype(np.float32)
+        self.dtype = space.dtype
+
+    def to_env(self, action: np.ndarray) -> np.ndarray:
+        action = np.clip(action, -1.0, 1.0)
+        return (self.low + (action + 1.0) * 0.5 * (self.high - self.low)).astype(self.dtype)
+
+    def from_env(self, action: np.ndarray) -> np.ndarray:
+        return (2.0 * (np.asarray(action, np.float32) - self.low) / (self.high - self.low)
+                - 1.0).astype(np.float32)
+
+
+class Agent(abc.ABC):
+    """Base of every agent: `learn`, `act`, `save`, `load`, `evaluate` (see the module doc)."""
+
+    env: gym.Env
+    num_timesteps: int
+
+    @abc.abstractmethod
+    def learn(self, total_steps: int, callback: Callback | None = None,
+              log_dir: str | Path | None = None, progress: bool = False) -> Agent:
+        """Train until `total_steps` env steps in all (counting steps before a save/load)."""
+
+    @abc.abstractmethod
+    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """An action in the env's units for one observation."""
+
+    @abc.abstractmethod
+    def save(self, path: str | Path) -> Path:
+        """Write a checkpoint (safetensors + JSON); returns the JSON path."""
+
+    @classmethod
+    @abc.abstractmethod
+    def load(cls, path: str | Path, env: gym.Env, **kwargs: Any) -> Agent:
+        """Rebuild an agent from `save()` output, bound to `env` (its spaces must match)."""
+
+    def reset(self) -> None:
+        """Forget per-episode state (e.g. a planner's warm start); called before each episode."""
+        return None  # stateless agents have nothing to forget
+
+    def evaluate(self, env: gym.Env, episodes: int = 10, seed: int = 0,
+                 deterministic: bool = True) -> EvalResult:
+        """Per-episode returns, lengths and successes over `episodes` seeded episodes."""
+        return run_episodes(env, lambda obs: self.act(obs, deterministic), episodes, seed,
+                            reset=self.reset)
+
+
+def check_total_steps(total_steps: Any) -> int:
+    if not isinstance(total_steps, int) or isinstance(total_steps, bool) or total_steps < 0:
+        raise ValueError(f"total_steps must be a non-negative integer, got {total_steps!r}")
+    return total_steps

@@ -1,0 +1,168 @@
+"""An episode-aware replay buffer of sub-trajectories (float32 numpy ring storage).
+
+Row k of an episode holds (obs_k, action_k, reward_k, terminated_k, extras_k); the episode's last
+row holds its final observation with NaN action and reward, so a terminated episode's last
+transition has a next observation and a truncated one can still bootstrap from it. A
+sub-trajectory of length H+1 starting at row i is valid only when rows i..i+H belong to the same
+episode and were written in order — it never crosses an episode boundary or the ring's write
+head. Terminated (a true end: no bootstrap) and truncated (time limit: bootstrap) stay apart: only
+`terminated` is stored; truncation just closes the episode.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Sub-trajectories, time-major: obs (H+1, B, obs), actions/rewards/terminated (H, B, ·)."""
+
+    obs: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminated: np.ndarray
+    extras: Mapping[str, np.ndarray]
+
+
+class EpisodeReplayBuffer:
+    """Ring buffer of `capacity` rows; see the module docstring for the row layout.
+
+    Usage: `start_episode(obs)` once per episode, then `add(action, reward, terminated, next_obs,
+    **extras)` per step; `sample(batch, horizon, rng)` returns a `Batch`.
+    """
+
+    def __init__(self, capacity: int, obs_dim: int, action_dim: int,
+                 extras: Mapping[str, int] | None = None) -> None:
+        if capacity < 2:
+            raise ValueError(f"capacity must be >= 2, got {capacity}")
+        self.capacity, self.obs_dim, self.action_dim = int(capacity), int(obs_dim), int(action_dim)
+        self.obs = np.zeros((capacity, obs_dim), np.float32)
+        self.actions = np.zeros((capacity, action_dim), np.float32)  # lazily paged
+        self.rewards = np.zeros(capacity, np.float32)
+        self.terminated = np.zeros(capacity, np.float32)
+        self.extras = {name: np.zeros((capacity, size), np.float32)
+                       for name, size in (extras or {}).items()}
+        self.episode = np.full(capacity, -1, np.int64)  # episode id of each row
+        self.index = np.zeros(capacity, np.int64)  # row's step within its episode
+        self.head = 0  # next row to write
+        self.size = 0
+        self.episodes = 0
+        self.transitions = 0
+        self._open = False
+
+    @property
+    def bytes_per_transition(self) -> int:
+        """Storage bytes per row (one row per transition, plus one per episode)."""
+        arrays = [self.obs, self.actions, self.rewards, self.terminated, self.episode,
+                  self.index, *self.extras.values()]
+        return sum(a.itemsize * (a.size // self.capacity) for a in arrays)
+
+    def _write(self, obs: np.ndarray, step: int) -> None:
+        row = self.head
+        self.obs[row] = obs
+        self.actions[row] = np.nan
+        self.rewards[row] = np.nan
+        self.terminated[row] = 0.0
+        for array in self.extras.values():
+            array[row] = np.nan
+        self.episode[row] = self.episodes - 1
+        self.index[row] = step
+        self.head = (row + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def start_episode(self, obs: np.ndarray) -> None:
+        obs = np.asarray(obs, np.float32).reshape(-1)
+        if obs.shape != (self.obs_dim,):
+            raise ValueError(f"obs has shape {obs.shape}; the buffer stores ({self.obs_dim},)")
+        self.episodes += 1
+        self._open = True
+        self._step = 0
+        self._write(obs, 0)
+
+    def add(self, action: np.ndarray, reward: float, terminated: bool, next_obs: np.ndarray,
+            **extras: np.ndarray) -> None:
+        """Record the transition from the last stored observation; `next_obs` becomes the last."""
+        if not self._open:
+            raise RuntimeError("call start_episode(obs) before add()")
+        if set(extras) != set(self.extras):
+            raise ValueError(f"extras {sorted(extras)} do not match the buffer's "
+                             f"{sorted(self.extras)}")
+        row = (self.head - 1) % self.capacity
+        self.actions[row] = np.asarray(action, np.float32).reshape(self.action_dim)
+        self.rewards[row] = reward
+        self.terminated[row] = float(terminated)
+        for name, value in extras.items():
+            self.extras[name][row] = np.asarray(value, np.float32).reshape(-1)
+        self._step += 1
+        self.transitions += 1
+        self._write(np.asarray(next_obs, np.float32).reshape(self.obs_dim), self._step)
+        if terminated:
+            self._open = False
+
+    def end_episode(self) -> None:
+        """Close the episode (after a truncation); the next step must `start_episode`."""
+        self._open = False
+
+    def num_valid(self, horizon: int) -> int:
+        """How many sub-trajectories of `horizon` transitions the buffer holds."""
+        return int(self._valid(np.arange(self.size), horizon).sum())
+
+    def _valid(self, starts: np.ndarray, horizon: int) -> np.ndarray:
+        ends = (starts + horizon) % self.capacity
+        written = ends < self.size if self.size < self.capacity else np.ones_like(starts, bool)
+        return (written & (self.episode[starts] == self.episode[ends])
+                & (self.index[ends] == self.index[starts] + horizon)
+                & (self.episode[starts] >= 0))
+
+    def sample(self, batch_size: int, horizon: int, rng: np.random.Generator) -> Batch:
+        """`batch_size` uniform sub-trajectories of `horizon` transitions within one episode."""
+        if self.num_valid(horizon) == 0:
+            raise ValueError(f"the buffer holds no sub-trajectory of {horizon} transitions yet")
+        starts = np.empty(0, np.int64)
+        while starts.size < batch_size:
+            candidates = rng.integers(0, self.size, size=2 * (batch_size - starts.size) + 8)
+            starts = np.concatenate([starts, candidates[self._valid(candidates, horizon)]])
+        starts = starts[:batch_size]
+        rows = (starts[None, :] + np.arange(horizon + 1)[:, None]) % self.capacity  # (H+1, B)
+        steps = rows[:-1]
+        return Batch(
+            obs=self.obs[rows],
+            actions=self.actions[steps],
+            rewards=self.rewards[steps],
+            terminated=self.terminated[steps],
+            extras={name: array[steps] for name, array in self.extras.items()},
+        )
+
+    # --- checkpointing --------------------------------------------------------------------------
+    def state(self) -> tuple[dict[str, np.ndarray], dict[str, int | bool]]:
+        arrays = {"obs": self.obs, "actions": self.actions, "rewards": self.rewards,
+                  "terminated": self.terminated, "episode": self.episode, "index": self.index,
+                  **{f"extra/{k}": v for k, v in self.extras.items()}}
+        n = self.size
+        arrays = {k: v[:n] for k, v in arrays.items()}  # a full ring is stored whole
+        meta = {"capacity": self.capacity, "head": self.head, "size": self.size,
+                "episodes": self.episodes, "transitions": self.transitions,
+                "open": False}
+        return arrays, meta
+
+    def load_state(self, arrays: Mapping[str, np.ndarray], meta: Mapping[str, int]) -> None:
+        """Restore `state()`; the open episode (if any) is closed: learning restarts one."""
+        n = int(meta["size"])
+        if n > self.capacity:
+            raise ValueError(f"saved buffer holds {n} rows; this one has capacity {self.capacity}")
+        self.obs[:n] = arrays["obs"]
+        self.actions[:n] = arrays["actions"]
+        self.rewards[:n] = arrays["rewards"]
+        self.terminated[:n] = arrays["terminated"]
+        self.episode[:n] = arrays["episode"]
+        self.index[:n] = arrays["index"]
+        for name, array in self.extras.items():
+            array[:n] = arrays[f"extra/{name}"]
+        self.size = n
+        self.head = int(meta["head"]) % self.capacity if n == self.capacity else n
+        self.episodes, self.transitions = int(meta["episodes"]), int(meta["transitions"])
+        self._open = False

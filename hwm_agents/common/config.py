@@ -1,0 +1,134 @@
+"""Config dataclasses from YAML with `key=value` overrides, validated field by field.
+
+Every agent's hyperparameters are a frozen dataclass. `from_dict` refuses an unknown key (with
+the closest known names) and a value of the wrong type, naming the key, so a typo in a sweep
+config fails at launch instead of silently training with the default.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import types
+import typing
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+C = TypeVar("C")
+
+
+class ConfigError(ValueError):
+    """A config key that does not exist or a value that does not fit its field."""
+
+
+def _coerce(key: str, value: Any, annotation: Any) -> Any:
+    """`value` checked (and int→float widened) against the field's type annotation."""
+    origin = typing.get_origin(annotation)
+    if origin is typing.Union or origin is types.UnionType:
+        options = typing.get_args(annotation)
+        if value is None and type(None) in options:
+            return None
+        for option in options:
+            if option is type(None):
+                continue
+            try:
+                return _coerce(key, value, option)
+            except ConfigError:
+                continue
+        raise ConfigError(f"config key {key!r}: {value!r} is not {annotation}")
+    if origin is typing.Literal:
+        if value not in typing.get_args(annotation):
+            raise ConfigError(
+                f"config key {key!r}: {value!r} is not one of {typing.get_args(annotation)}"
+            )
+        return value
+    if origin in (tuple, list):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"config key {key!r}: expected a list, got {value!r}")
+        args = typing.get_args(annotation)
+        inner = args[0] if args else Any
+        return tuple(_coerce(key, item, inner) for item in value)
+    if annotation is Any:
+        return value
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"config key {key!r}: expected a number, got {value!r}")
+        return float(value)
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"config key {key!r}: expected an integer, got {value!r}")
+        return value
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"config key {key!r}: expected true/false, got {value!r}")
+        return value
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"config key {key!r}: expected a string, got {value!r}")
+        return value
+    raise ConfigError(f"config key {key!r}: unsupported field type {annotation}")
+
+
+def from_dict(cls: type[C], values: Mapping[str, Any], *, where: str = "") -> C:
+    """Build dataclass `cls` from `values`, refusing unknown keys and ill-typed values."""
+    hints = typing.get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
+    kwargs = {}
+    for key, value in values.items():
+        if key not in fields:
+            close = difflib.get_close_matches(key, sorted(fields), n=3)
+            hint = f" (did you mean {', '.join(close)}?)" if close else ""
+            origin = f" in {where}" if where else ""
+            raise ConfigError(f"unknown config key {key!r}{origin} for {cls.__name__}{hint}")
+        kwargs[key] = _coerce(key, value, hints[key])
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{cls.__name__}: {err}") from None
+
+
+def parse_overrides(overrides: Iterable[str]) -> dict[str, Any]:
+    """`["lr=3e-4", "mpc=false"]` → `{"lr": 3e-4, "mpc": False}` (values parsed as YAML)."""
+    parsed: dict[str, Any] = {}
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"override {item!r} is not key=value")
+        parsed[key.strip()] = yaml.safe_load(text) if text.strip() else ""
+    return parsed
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"config file {path} does not exist")
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path} must hold a mapping of config keys, not {type(data).__name__}")
+    return data
+
+
+def load_config(
+    cls: type[C],
+    path: str | Path | None = None,
+    overrides: Iterable[str] | Mapping[str, Any] = (),
+    **values: Any,
+) -> C:
+    """`cls` from (in increasing precedence) the YAML file, keyword values and overrides."""
+    merged: dict[str, Any] = {}
+    if path is not None:
+        merged.update(load_yaml(path))
+    merged.update(values)
+    merged.update(overrides if isinstance(overrides, Mapping) else parse_overrides(overrides))
+    return from_dict(cls, merged, where=str(path) if path else "")
+
+
+def to_dict(config: Any) -> dict[str, Any]:
+    """A config as plain JSON/YAML types (tuples become lists)."""
+    return {
+        key: list(value) if isinstance(value, tuple) else value
+        for key, value in dataclasses.asdict(config).items()
+    }

@@ -1,0 +1,55 @@
+"""Per-run CSV logs (one row per episode or evaluation) and a progress bar for `learn()`."""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+
+class CSVLogger:
+    """Appends rows to `path`; the header is the first row's keys (later new keys are refused,
+    so columns never shift). Reopening an existing file appends, for resumed runs."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.fields: list[str] | None = None
+        if self.path.is_file() and self.path.stat().st_size:
+            with open(self.path, newline="") as f:
+                self.fields = next(csv.reader(f), None)
+
+    def log(self, row: Mapping[str, Any]) -> None:
+        if self.fields is None:
+            self.fields = list(row)
+            with open(self.path, "w", newline="") as f:
+                csv.writer(f).writerow(self.fields)
+        unknown = set(row) - set(self.fields)
+        if unknown:
+            raise ValueError(f"{self.path}: columns {sorted(unknown)} are not in its header")
+        with open(self.path, "a", newline="") as f:
+            csv.DictWriter(f, self.fields).writerow(
+                {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+
+
+class Progress:
+    """A tqdm bar over env steps when `enabled`, else nothing (tqdm is imported lazily)."""
+
+    def __init__(self, total: int, initial: int, enabled: bool, desc: str) -> None:
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, desc=desc, unit="step",
+                            dynamic_ncols=True, smoothing=0.05)
+
+    def update(self, steps: int = 1, **postfix: float) -> None:
+        if self.bar is not None:
+            self.bar.update(steps)
+            if postfix:
+                self.bar.set_postfix({k: f"{v:.3g}" for k, v in postfix.items()}, refresh=False)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()

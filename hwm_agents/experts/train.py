@@ -1,0 +1,283 @@
+"""Train an expert with SB3 PPO from its YAML recipe, resumably, and publish it to the library.
+
+    hwm-zoo train-expert stand [--steps N] [--resume]
+
+A run lives in `runs/experts/<name>/`: `train_state.*` (policy, optimizer, observation and
+return statistics, step counter — our checkpoint format, no pickle), `curve.csv` (unshaped
+evaluation after every chunk), and `best.*` (the best evaluated policy in the library's format).
+When the run reaches its step budget the best policy is published to the library folder with its
+model card, and the manifest is rewritten. Resuming restores weights, optimizer and statistics;
+the env and sampling RNG streams restart, so a resumed run is not bit-identical to an unbroken one.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import hwm_envs
+from hwm_agents.common.checkpoint import (
+    checkpoint_exists,
+    load_checkpoint,
+    load_optimizer_state,
+    optimizer_state,
+    save_checkpoint,
+)
+from hwm_agents.common.config import load_config, to_dict
+from hwm_agents.common.evaluation import EvalResult, run_episodes
+from hwm_agents.common.provenance import provenance
+from hwm_agents.experts.library import POLICY, library_root, write_manifest
+from hwm_agents.experts.policy import ExpertPolicy
+from hwm_agents.experts.shaping import MixedGoals, ScaledActions, Shaping
+from hwm_envs.registration import layout_hash, model_fingerprint, obs_layout_of
+
+OBS_CLIP = 10.0
+EVAL_SEED = 10_000
+CURVE_FIELDS = ("steps", "wall_s", "train_ep_len", "train_ep_return", "eval_return",
+                "eval_return_std", "eval_len", "eval_success")
+
+
+@dataclass(frozen=True)
+class ExpertRecipe:
+    """How one expert is trained (`zoo/experts/<name>/train.yaml`)."""
+
+    env_id: str
+    steps: int = 3_000_000
+    envs: int = 8
+    action_scale: float = 0.3
+    alive_bonus: float = 1.0
+    posture_penalty: float = 0.05
+    min_pelvis: float = 0.6
+    distance_penalty: float = 0.0
+    handle_goal_fraction: float = 0.0
+    n_steps: int = 512
+    batch_size: int = 1024
+    epochs: int = 10
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    max_grad_norm: float = 0.5
+    log_std_init: float = -1.0
+    hidden: tuple[int, ...] = (256, 256)
+    normalize_reward: bool = True
+    chunk_steps: int = 200_000
+    eval_episodes: int = 5
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.env_id not in hwm_envs.ENV_IDS:
+            raise ValueError(f"env_id {self.env_id!r} is not an HWM env: "
+                             f"{sorted(hwm_envs.ENV_IDS)}")
+        for key in ("steps", "envs", "n_steps", "batch_size", "epochs", "chunk_steps",
+                    "eval_episodes"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
+
+
+def recipe_path(name: str) -> Path:
+    return library_root() / name / "train.yaml"
+
+
+def make_training_env(recipe: ExpertRecipe, shaped: bool = True) -> gym.Env:
+    env = gym.make(recipe.env_id)
+    if recipe.handle_goal_fraction:
+        env = MixedGoals(env, recipe.handle_goal_fraction)
+    env = ScaledActions(env, recipe.action_scale)
+    if shaped:
+        env = Shaping(env, alive=recipe.alive_bonus, posture=recipe.posture_penalty,
+                      min_pelvis=recipe.min_pelvis, distance=recipe.distance_penalty)
+    return env
+
+
+class _Thunk:
+    """Picklable env factory for SubprocVecEnv."""
+
+    def __init__(self, recipe: ExpertRecipe) -> None:
+        self.recipe = recipe
+
+    def __call__(self) -> gym.Env:
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+        return make_training_env(self.recipe)
+
+
+def export_policy(model: Any, venv: Any, name: str, recipe: ExpertRecipe) -> ExpertPolicy:
+    """The SB3 model's Gaussian policy and observation statistics as an `ExpertPolicy`."""
+    policy = model.policy
+    linears = [m for m in policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    layers = [(m.weight.detach().clone(), m.bias.detach().clone())
+              for m in (*linears, policy.action_net)]
+    layout = obs_layout_of(recipe.env_id)
+    card = _model_card(name, recipe, layout)
+    return ExpertPolicy(
+        name, card["obs_parts"], card["part_sizes"], layers, policy.log_std.detach().clone(),
+        torch.as_tensor(venv.obs_rms.mean, dtype=torch.float32),
+        torch.as_tensor(venv.obs_rms.var, dtype=torch.float32),
+        obs_clip=OBS_CLIP, action_scale=recipe.action_scale, activation="tanh", meta=card,
+    )
+
+
+def _model_card(name: str, recipe: ExpertRecipe, layout: dict[str, tuple[int, int]]) -> dict:
+    return {
+        "name": name, "env_id": recipe.env_id, "env_version": recipe.env_id.rsplit("-", 1)[1],
+        "layout_hash": layout_hash(recipe.env_id),
+        "model_fingerprint": model_fingerprint(recipe.env_id),
+        "obs_parts": list(layout), "part_sizes": {k: b - a for k, (a, b) in layout.items()},
+        "hidden": list(recipe.hidden), "activation": "tanh", "obs_clip": OBS_CLIP,
+        "action_scale": recipe.action_scale,
+    }
+
+
+def evaluate_expert(policy: ExpertPolicy, env_id: str, episodes: int, seed: int = EVAL_SEED,
+                    **env_kwargs: Any) -> EvalResult:
+    """`policy`'s mean action on `env_id`'s own unshaped reward (deterministic episodes)."""
+    env = gym.make(env_id, **env_kwargs)
+    layout = env.unwrapped.obs_layout
+    try:
+        return run_episodes(env, lambda obs: policy.act(obs, layout), episodes, seed)
+    finally:
+        env.close()
+
+
+def save_policy(policy: ExpertPolicy, path: Path, extra: dict[str, Any]) -> None:
+    save_checkpoint(path, policy.tensors(), {**policy.meta, **extra})
+
+
+def _train_state(model: Any, venv: Any, meta: dict[str, Any]) -> tuple[dict, dict]:
+    tensors = {f"policy/{k}": v for k, v in model.policy.state_dict().items()}
+    opt_tensors, opt_meta = optimizer_state("optimizer", model.policy.optimizer)
+    tensors.update(opt_tensors)
+    tensors["obs_rms/mean"] = torch.as_tensor(venv.obs_rms.mean)
+    tensors["obs_rms/var"] = torch.as_tensor(venv.obs_rms.var)
+    tensors["ret_rms/mean"] = torch.as_tensor(np.atleast_1d(venv.ret_rms.mean))
+    tensors["ret_rms/var"] = torch.as_tensor(np.atleast_1d(venv.ret_rms.var))
+    meta = {**meta, "num_timesteps": int(model.num_timesteps), "optimizer": opt_meta,
+            "obs_rms_count": float(venv.obs_rms.count), "ret_rms_count": float(venv.ret_rms.count)}
+    return tensors, meta
+
+
+def _restore(model: Any, venv: Any, tensors: dict, meta: dict) -> None:
+    model.policy.load_state_dict({k[len("policy/"):]: v for k, v in tensors.items()
+                                  if k.startswith("policy/")})
+    load_optimizer_state("optimizer", model.policy.optimizer, tensors, meta["optimizer"])
+    venv.obs_rms.mean = tensors["obs_rms/mean"].numpy().astype(np.float64)
+    venv.obs_rms.var = tensors["obs_rms/var"].numpy().astype(np.float64)
+    venv.obs_rms.count = meta["obs_rms_count"]
+    venv.ret_rms.mean = float(tensors["ret_rms/mean"][0])
+    venv.ret_rms.var = float(tensors["ret_rms/var"][0])
+    venv.ret_rms.count = meta["ret_rms_count"]
+    model.num_timesteps = int(meta["num_timesteps"])
+
+
+def train_expert(name: str, *, steps: int | None = None, resume: bool = False,
+                 run_dir: str | Path | None = None, config: str | Path | None = None,
+                 overrides: tuple[str, ...] = (), publish: bool = True,
+                 log: Any = print) -> Path:
+    """Train (or resume) expert `name`; returns the run folder. See the module docstring."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor, VecNormalize
+
+    config = Path(config) if config is not None else recipe_path(name)
+    recipe = load_config(ExpertRecipe, config, overrides,
+                         **({"steps": steps} if steps is not None else {}))
+    run = Path(run_dir) if run_dir is not None else Path("runs") / "experts" / name
+    state_path = run / "train_state"
+    if checkpoint_exists(state_path) and not resume:
+        raise FileExistsError(f"{run} already holds a run; pass --resume to continue it or "
+                              "--run-dir to start another")
+    run.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)
+    venv = VecNormalize(VecMonitor(SubprocVecEnv([_Thunk(recipe)] * recipe.envs)),
+                        norm_obs=True, norm_reward=recipe.normalize_reward, clip_obs=OBS_CLIP,
+                        gamma=recipe.gamma)
+    model = PPO("MlpPolicy", venv, n_steps=recipe.n_steps, batch_size=recipe.batch_size,
+                n_epochs=recipe.epochs, learning_rate=recipe.learning_rate, gamma=recipe.gamma,
+                gae_lambda=recipe.gae_lambda, clip_range=recipe.clip_range,
+                ent_coef=recipe.ent_coef, max_grad_norm=recipe.max_grad_norm, seed=recipe.seed,
+                device="cpu", verbose=0,
+                policy_kwargs={"net_arch": list(recipe.hidden),
+                               "log_std_init": recipe.log_std_init})
+    wall, best = 0.0, -np.inf
+    if resume and checkpoint_exists(state_path):
+        tensors, meta = load_checkpoint(state_path)
+        _restore(model, venv, tensors, meta)
+        wall, best = float(meta["wall_s"]), float(meta["best_eval"])
+        log(f"resumed {name} at {model.num_timesteps} steps (best eval {best:.1f})")
+    curve = run / "curve.csv"
+    if not curve.exists():
+        with open(curve, "w", newline="") as f:
+            csv.writer(f).writerow(CURVE_FIELDS)
+    try:
+        while model.num_timesteps < recipe.steps:
+            start = time.time()
+            chunk = min(recipe.chunk_steps, recipe.steps - model.num_timesteps)
+            model.learn(chunk, reset_num_timesteps=False)
+            policy = export_policy(model, venv, name, recipe)
+            result = evaluate_expert(policy, recipe.env_id, recipe.eval_episodes)
+            wall += time.time() - start
+            episodes = list(model.ep_info_buffer)
+            row = (model.num_timesteps, round(wall, 1),
+                   round(float(np.mean([e["l"] for e in episodes])), 1) if episodes else "",
+                   round(float(np.mean([e["r"] for e in episodes])), 1) if episodes else "",
+                   round(result.mean_return, 1), round(result.std_return, 1),
+                   round(float(np.mean(result.lengths)), 1), round(result.success_rate, 2))
+            with open(curve, "a", newline="") as f:
+                csv.writer(f).writerow(row)
+            log(dict(zip(CURVE_FIELDS, row, strict=True)))
+            if result.mean_return > best:
+                best = result.mean_return
+                save_policy(policy, run / "best", _training_record(recipe, model, wall, result))
+            tensors, meta = _train_state(model, venv, {"wall_s": wall, "best_eval": best,
+                                                       "recipe": to_dict(recipe)})
+            save_checkpoint(state_path, tensors, meta)
+    finally:
+        venv.close()
+    if publish:
+        publish_expert(name, run)
+    return run
+
+
+def _training_record(recipe: ExpertRecipe, model: Any, wall: float, result: EvalResult) -> dict:
+    return {
+        "training": {"method": "stable-baselines3 PPO with documented shaping "
+                               "(hwm_agents.experts.shaping)", "recipe": to_dict(recipe),
+                     "steps": int(model.num_timesteps), "wall_s": round(wall, 1),
+                     **provenance()},
+        "training_eval": {**result.summary(), "seed": EVAL_SEED, "reward": "unshaped HWM"},
+    }
+
+
+def publish_expert(name: str, run: str | Path, root: str | Path | None = None) -> Path:
+    """Copy the run's best policy into the library folder and rewrite the manifest."""
+    run = Path(run)
+    root = Path(root) if root is not None else library_root()
+    if not checkpoint_exists(run / "best"):
+        raise FileNotFoundError(f"{run} has no evaluated policy (best.*) to publish yet")
+    load_checkpoint(run / "best")  # verifies the digest before anything is copied
+    for suffix in (".safetensors", ".json"):
+        tmp = root / name / f".{POLICY}{suffix}.tmp"
+        shutil.copyfile(run / f"best{suffix}", tmp)
+        os.replace(tmp, root / name / f"{POLICY}{suffix}")
+    _rename_tensor_file(root / name / f"{POLICY}.json")
+    return write_manifest(root)
+
+
+def _rename_tensor_file(json_path: Path) -> None:
+    """The copied record still names `best.safetensors`; point it at `policy.safetensors`."""
+    import json
+
+    from hwm_agents.common.checkpoint import atomic_write_text
+
+    record = json.loads(json_path.read_text())
+    record["tensors"] = f"{POLICY}.safetensors"
+    atomic_write_text(json_path, json.dumps(record, indent=1, sort_keys=True) + "\n")

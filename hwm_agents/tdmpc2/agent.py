@@ -1,0 +1,454 @@
+"""TD-MPC2 behind the `Agent` protocol: latent MPPI planning, the official losses, CPU-first speed.
+
+Faithful to `tdmpc2-reference.md` (commit `e9f5932` of the official code) with these documented
+choices: the entropy term is the original code's (`b67b21c`, the form behind the published
+curves), evaluation with `deterministic=True` takes the highest-weighted elite with a fixed noise
+seed (the official eval draws an elite at random: `deterministic=False` without exploration noise
+is not offered separately), terminations are handled per transition (issue #62 of the official
+repo), and the Q ensemble evaluates only the members a call uses.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from hwm_agents.common.agent import (
+    ActionRescaler,
+    Agent,
+    Callback,
+    TrainEvent,
+    check_box_env,
+    check_total_steps,
+)
+from hwm_agents.common.buffer import EpisodeReplayBuffer
+from hwm_agents.common.checkpoint import (
+    load_checkpoint,
+    load_optimizer_state,
+    optimizer_state,
+    save_checkpoint,
+)
+from hwm_agents.common.config import from_dict, to_dict
+from hwm_agents.common.device import resolve_device, seed_everything
+from hwm_agents.common.logging import CSVLogger, Progress
+from hwm_agents.common.math import TwoHot, soft_ce
+from hwm_agents.tdmpc2.config import TDMPC2Config
+from hwm_agents.tdmpc2.world_model import WorldModel
+
+RUNTIME_KEYS = ("device", "compile", "bf16", "threads")  # may change between save and load
+KIND = "tdmpc2"
+
+
+def episode_length_of(env: gym.Env) -> int:
+    spec = getattr(env, "spec", None)
+    steps = getattr(spec, "max_episode_steps", None) if spec is not None else None
+    return int(steps) if steps else 1000
+
+
+class RunningScale:
+    """S ← lerp(S, max(P95 − P5, 1), τ) over the batch's Q-values at t=0; Q is divided by S."""
+
+    def __init__(self, tau: float, device: torch.device) -> None:
+        self.tau = tau
+        self.value = torch.ones((), device=device)
+        self._q = torch.tensor([0.05, 0.95], device=device)
+
+    def update(self, x: torch.Tensor) -> None:
+        low, high = torch.quantile(x.detach().float().flatten(), self._q)
+        self.value.lerp_((high - low).clamp(min=1.0), self.tau)
+
+
+class TDMPC2(Agent):
+    """TD-MPC2 for any Gymnasium env with flat Box spaces (actions rescaled to [-1, 1]).
+
+    `TDMPC2(env, config, **overrides)`: `config` a `TDMPC2Config` (default: the 5M model),
+    keyword overrides replace its fields (validated). `extras` names per-transition vectors the
+    buffer stores beside each transition (the MetaWorld agent stores `a_ref`).
+    """
+
+    def __init__(self, env: gym.Env, config: TDMPC2Config | None = None, *,
+                 extras: dict[str, int] | None = None, **overrides: Any) -> None:
+        obs_dim, action_dim = check_box_env(env)
+        base = config if config is not None else TDMPC2Config()
+        if not isinstance(base, TDMPC2Config):
+            raise TypeError(f"config must be a TDMPC2Config, got {type(base).__name__}")
+        self.config = from_dict(TDMPC2Config, {**to_dict(base), **overrides}) if overrides \
+            else base
+        self.env = env
+        self.obs_dim, self.action_dim = obs_dim, action_dim
+        self.cfg = cfg = self.config.resolved(action_dim, episode_length_of(env))
+        self.device = resolve_device(cfg.device)
+        if cfg.threads:
+            torch.set_num_threads(cfg.threads)
+        self.rng = seed_everything(cfg.seed)
+        self.plan_generator = torch.Generator(device=self.device)
+        self.plan_generator.manual_seed(cfg.seed)
+        self.model = WorldModel(cfg, obs_dim, action_dim).to(self.device).eval()
+        m = self.model
+        self.optim = torch.optim.Adam([
+            {"params": list(m.encoder.parameters()), "lr": cfg.lr * cfg.enc_lr_scale},
+            {"params": [*m.dynamics.parameters(), *m.reward.parameters(),
+                        *(m.termination.parameters() if m.termination is not None else ()),
+                        *m.Qs.parameters()]},
+        ], lr=cfg.lr)
+        self.pi_optim = torch.optim.Adam(m.pi.parameters(), lr=cfg.lr, eps=1e-5)
+        self.scale = RunningScale(cfg.tau, self.device)
+        self.two_hot = TwoHot(cfg.num_bins, cfg.vmin, cfg.vmax, self.device)
+        self.rescaler = ActionRescaler(env.action_space)
+        self.buffer = EpisodeReplayBuffer(cfg.buffer_size, obs_dim, action_dim, extras)
+        self.rho = cfg.rho ** torch.arange(cfg.horizon + 1, device=self.device,
+                                           dtype=torch.float32)
+        self.num_timesteps = 0
+        self.num_updates = 0
+        self.num_episodes = 0
+        self._obs: np.ndarray | None = None  # the observation of an episode in progress
+        self._episode_return, self._episode_length = 0.0, 0
+        self._prev_mean: torch.Tensor | None = None
+        self._value = self._estimate_value
+        self._model_loss = self._world_model_loss
+        self._policy_loss = self._pi_loss
+        if cfg.compile:
+            self._value = torch.compile(self._estimate_value, dynamic=False)
+            self._model_loss = torch.compile(self._world_model_loss, dynamic=False)
+            self._policy_loss = torch.compile(self._pi_loss, dynamic=False)
+
+    # --- helpers --------------------------------------------------------------------------------
+    def _autocast(self) -> contextlib.AbstractContextManager:
+        if not self.cfg.bf16:
+            return contextlib.nullcontext()
+        return torch.autocast(self.device.type, dtype=torch.bfloat16)
+
+    def _randn(self, *shape: int) -> torch.Tensor:
+        return torch.randn(*shape, device=self.device, generator=self.plan_generator)
+
+    def _pair(self) -> torch.Tensor:
+        """Two random Q members, as the official code draws for every `min`/`avg` call."""
+        if self.cfg.num_q == 2:
+            return torch.arange(2, device=self.device)
+        return torch.randperm(self.cfg.num_q, device=self.device,
+                              generator=self.plan_generator)[:2]
+
+    def _q(self, z: torch.Tensor, a: torch.Tensor, members: torch.Tensor, **kw: bool
+           ) -> torch.Tensor:
+        """Decoded Q-values (k, ...) of `members` at (z, a), any leading shape."""
+        lead = z.shape[:-1]
+        logits = self.model.q_logits(z.reshape(-1, z.shape[-1]), a.reshape(-1, a.shape[-1]),
+                                     members, **kw)
+        return self.two_hot.decode(logits).view(len(members), *lead)
+
+    # --- planning -------------------------------------------------------------------------------
+    def reset(self) -> None:
+        self._prev_mean = None
+
+    def _estimate_value(self, z: torch.Tensor, actions: torch.Tensor, pi_noise: torch.Tensor,
+                        members: torch.Tensor) -> torch.Tensor:
+        """V = Σ_t γ^t R(z_t, a_t) + γ^H avg2 Q(z_H, π(z_H)), masked after a predicted end."""
+        cfg, m = self.cfg, self.model
+        value = torch.zeros(z.shape[0], device=z.device)
+        alive = torch.ones_like(value)
+        discount = 1.0
+        for t in range(cfg.horizon):
+            za = torch.cat([z, actions[t]], dim=-1)
+            reward = self.two_hot.decode(m.reward(za))
+            z = m.dynamics(za)
+            value = value + discount * alive * reward
+            discount *= cfg.discount
+            if m.termination is not None:
+                alive = alive * (m.termination_logit(z) <= 0).float()
+        a, _, _ = m.policy(z, pi_noise)
+        q = self.two_hot.decode(m.Qs(torch.cat([z, a], dim=-1), members)).mean(0)
+        return value + discount * alive * q
+
+    @torch.no_grad()
+    def plan(self, obs: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
+        """MPPI in latent space (reference §3): one action in [-1, 1]^A for observation `obs`."""
+        cfg, m = self.cfg, self.model
+        horizon, n, n_pi, n_elites = cfg.horizon, cfg.num_samples, cfg.num_pi_trajs, cfg.num_elites
+        if deterministic:
+            self.plan_generator.manual_seed(cfg.seed)
+        m.eval()  # planning runs the Qs without dropout
+        with self._autocast():
+            z = m.encode(obs.unsqueeze(0))
+            actions = torch.empty(horizon, n, self.action_dim, device=self.device)
+            if n_pi:
+                pz = z.expand(n_pi, -1)
+                for t in range(horizon):
+                    actions[t, :n_pi] = m.policy(pz, self._randn(n_pi, self.action_dim))[0]
+                    if t < horizon - 1:
+                        pz = m.next(pz, actions[t, :n_pi])
+            z = z.expand(n, -1)
+            mean = torch.zeros(horizon, self.action_dim, device=self.device)
+            if self._prev_mean is not None:
+                mean[:-1] = self._prev_mean[1:]
+            std = torch.full_like(mean, cfg.max_std)
+            for _ in range(cfg.iterations):
+                noise = self._randn(horizon, n - n_pi, self.action_dim)
+                actions[:, n_pi:] = (mean.unsqueeze(1) + std.unsqueeze(1) * noise).clamp(-1, 1)
+                value = self._value(z, actions, self._randn(n, self.action_dim), self._pair())
+                value = value.float().nan_to_num(0.0)
+                elite_value, elite_idx = value.topk(n_elites)
+                elites = actions[:, elite_idx]
+                score = torch.softmax(cfg.temperature * elite_value, dim=0)
+                weights = score.view(1, -1, 1)
+                mean = (weights * elites).sum(1)
+                std = (weights * (elites - mean.unsqueeze(1)).pow(2)).sum(1).sqrt()
+                std = std.clamp(cfg.min_std, cfg.max_std)
+        if deterministic:
+            k = int(score.argmax())
+        else:
+            k = int(torch.multinomial(score, 1, generator=self.plan_generator))
+        action = elites[0, k]
+        if not deterministic:
+            action = action + std[0] * self._randn(self.action_dim)
+        self._prev_mean = mean
+        return action.clamp(-1, 1)
+
+    @torch.no_grad()
+    def act_normalized(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """An action in [-1, 1]^A (the agent's own units)."""
+        x = torch.as_tensor(np.asarray(obs, np.float32), device=self.device)
+        if x.shape != (self.obs_dim,):
+            raise ValueError(f"obs has shape {tuple(x.shape)}; this agent takes ({self.obs_dim},)")
+        if self.cfg.mpc:
+            action = self.plan(x, deterministic)
+        else:
+            self.model.eval()
+            with self._autocast():
+                sample, mean, _ = self.model.policy(self.model.encode(x.unsqueeze(0)))
+            action = (mean if deterministic else sample)[0]
+        return action.float().cpu().numpy()
+
+    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        return self.rescaler.to_env(self.act_normalized(obs, deterministic))
+
+    # --- learning -------------------------------------------------------------------------------
+    def _world_model_loss(self, obs: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
+                          terminated: torch.Tensor, members: torch.Tensor
+                          ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+        """The total model loss (20 cons + 0.1 rew + 0.1 val + 1 term), the rollout latents,
+        and the terms. Inputs are time-major: obs (H+1, B, ·), the rest (H, B, ·)."""
+        cfg, m = self.cfg, self.model
+        horizon = cfg.horizon
+        rho = self.rho[:horizon]
+        with torch.no_grad():
+            next_z = m.encode(obs[1:])
+            next_a, _, _ = m.policy(next_z)
+            target_q = self._q(next_z, next_a, members, target=True).min(0).values
+            td_target = reward + cfg.discount * (1 - terminated) * target_q
+        z = m.encode(obs[0])
+        zs = [z]
+        for t in range(horizon):
+            z = m.next(z, action[t])
+            zs.append(z)
+        zs_all = torch.stack(zs)  # (H+1, B, L)
+        consistency = ((zs_all[1:].float() - next_z.float()).pow(2).mean((1, 2)) * rho).mean()
+        za = torch.cat([zs_all[:-1], action], dim=-1)
+        reward_logits = m.reward(za).float()
+        reward_loss = (soft_ce(reward_logits, self.two_hot.encode(reward)).mean(1) * rho).mean()
+        q_logits = m.Qs(za.reshape(-1, za.shape[-1])).float()
+        q_logits = q_logits.view(cfg.num_q, horizon, -1, cfg.num_bins)
+        value_ce = soft_ce(q_logits, self.two_hot.encode(td_target).unsqueeze(0))
+        value_loss = (value_ce.mean(2) * rho).sum(1).mean() / horizon
+        terms = {"consistency": consistency, "reward": reward_loss, "value": value_loss}
+        total = (cfg.consistency_coef * consistency + cfg.reward_coef * reward_loss
+                 + cfg.value_coef * value_loss)
+        if m.termination is not None:
+            logits = m.termination_logit(zs_all[1:]).float()
+            terms["termination"] = F.binary_cross_entropy_with_logits(logits, terminated)
+            total = total + cfg.termination_coef * terms["termination"]
+        return total, zs_all, terms
+
+    def _pi_loss(self, zs: torch.Tensor, members: torch.Tensor
+                 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """L_π = mean_t ρ^t mean_b(α log π − Q/S), Q the mean of two parameter-detached members."""
+        a, _, log_prob = self.model.policy(zs)
+        q = self._q(zs, a, members, detach=True).mean(0)  # (H+1, B)
+        self.scale.update(q[0])
+        q = q / self.scale.value
+        loss = ((self.cfg.entropy_coef * log_prob.float() - q).mean(1) * self.rho).mean()
+        return loss, {"pi_log_prob": log_prob.mean(), "q_scale": self.scale.value}
+
+    def _tensor_batch(self, batch: Any) -> tuple[torch.Tensor, ...]:
+        def t(x: np.ndarray) -> torch.Tensor:
+            return torch.from_numpy(x).to(self.device, non_blocking=True)
+        return t(batch.obs), t(batch.actions), t(batch.rewards), t(batch.terminated)
+
+    def update(self) -> dict[str, float]:
+        """One gradient step of the world model and one of the policy prior (reference §2)."""
+        cfg, m = self.cfg, self.model
+        batch = self.buffer.sample(cfg.batch_size, cfg.horizon, self.rng)
+        obs, action, reward, terminated = self._tensor_batch(batch)
+        m.train()
+        with self._autocast():
+            total, zs, terms = self._model_loss(obs, action, reward, terminated, self._pair())
+        self.optim.zero_grad(set_to_none=True)
+        total.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(
+            [p for g in self.optim.param_groups for p in g["params"]], cfg.grad_clip_norm)
+        self.optim.step()
+        with self._autocast():
+            pi_loss, pi_terms = self._policy_loss(zs.detach(), self._pair())
+        self.pi_optim.zero_grad(set_to_none=True)
+        pi_loss.backward()
+        torch.nn.utils.clip_grad_norm_(m.pi.parameters(), cfg.grad_clip_norm)
+        self.pi_optim.step()
+        m.update_targets(cfg.tau)
+        m.eval()
+        self.num_updates += 1
+        return {"loss": float(total.detach()), "pi_loss": float(pi_loss.detach()),
+                "grad_norm": float(grad_norm),
+                **{k: float(v.detach()) for k, v in {**terms, **pi_terms}.items()}}
+
+    def _seed_action(self) -> np.ndarray:
+        return self.rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
+
+    def _collect_action(self, obs: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The action to take while learning and the extras to store (hook for subclasses)."""
+        if self.num_timesteps < self.cfg.seed_steps:
+            return self._seed_action(), {}
+        return self.act_normalized(obs, deterministic=False), {}
+
+    def _on_episode_start(self, obs: np.ndarray) -> None:
+        """Hook: called with the first observation of every training episode."""
+
+    def learn(self, total_steps: int, callback: Callback | None = None,
+              log_dir: str | Path | None = None, progress: bool = False) -> TDMPC2:
+        """Collect and update until `total_steps` env steps (seed phase, then UTD updates)."""
+        check_total_steps(total_steps)
+        cfg = self.cfg
+        logger = CSVLogger(Path(log_dir) / "train.csv") if log_dir is not None else None
+        bar = Progress(total_steps, self.num_timesteps, progress, "tdmpc2")
+        sums: dict[str, float] = {}
+        count = 0
+        started = time.time()
+        try:
+            while self.num_timesteps < total_steps:
+                if self._obs is None:
+                    self._obs, _ = self.env.reset(seed=cfg.seed * 100_003 + self.num_episodes)
+                    self.buffer.start_episode(self._obs)
+                    self.reset()
+                    self._on_episode_start(self._obs)
+                    self._episode_return, self._episode_length = 0.0, 0
+                action, extras = self._collect_action(self._obs)
+                next_obs, reward, terminated, truncated, _ = self.env.step(
+                    self.rescaler.to_env(action))
+                self.buffer.add(action, float(reward), bool(terminated), next_obs, **extras)
+                self.num_timesteps += 1
+                self._episode_return += float(reward)
+                self._episode_length += 1
+                self._obs = next_obs
+                updates = 0
+                if self.num_timesteps == cfg.seed_steps:
+                    updates = cfg.pretrain_updates
+                elif self.num_timesteps > cfg.seed_steps:
+                    updates = cfg.utd
+                for _ in range(updates):
+                    for k, v in self.update().items():
+                        sums[k] = sums.get(k, 0.0) + v
+                    count += 1
+                bar.update(1)
+                if terminated or truncated:
+                    self.buffer.end_episode()
+                    self._obs = None
+                    self.num_episodes += 1
+                    metrics = {k: v / count for k, v in sums.items()} if count else {}
+                    event = TrainEvent(self.num_timesteps, self.num_episodes,
+                                       self._episode_return, self._episode_length, metrics)
+                    if logger is not None:
+                        logger.log({"step": event.step, "episode": event.episode,
+                                    "return": event.episode_return,
+                                    "length": event.episode_length,
+                                    "wall_s": time.time() - started, **_fill(metrics, self)})
+                    bar.update(0, ret=self._episode_return)
+                    sums, count = {}, 0
+                    if callback is not None and callback(self, event) is False:
+                        break
+        finally:
+            bar.close()
+        return self
+
+    # --- checkpoints ----------------------------------------------------------------------------
+    def save(self, path: str | Path, include_buffer: bool = True) -> Path:
+        """Weights, target Qs, optimizers, Q scale, counters and (optionally) the buffer."""
+        tensors: dict[str, Any] = {f"model/{k}": v for k, v in self.model.state_dict().items()}
+        tensors.update({f"target/{i}": p for i, p in enumerate(self.model.target_params)})
+        opt_t, opt_meta = optimizer_state("optim", self.optim)
+        pi_t, pi_meta = optimizer_state("pi_optim", self.pi_optim)
+        tensors.update(opt_t)
+        tensors.update(pi_t)
+        tensors["scale"] = self.scale.value
+        tensors["torch_rng"] = torch.get_rng_state()
+        meta: dict[str, Any] = {
+            "kind": KIND, "config": to_dict(self.config), "obs_dim": self.obs_dim,
+            "action_dim": self.action_dim, "num_timesteps": self.num_timesteps,
+            "num_updates": self.num_updates, "num_episodes": self.num_episodes,
+            "optim": opt_meta, "pi_optim": pi_meta, "rng": self.rng.bit_generator.state,
+            "extras": {k: v.shape[1] for k, v in self.buffer.extras.items()},
+            "buffer": None,
+        }
+        if include_buffer:
+            arrays, buffer_meta = self.buffer.state()
+            tensors.update({f"buffer/{k}": v for k, v in arrays.items()})
+            meta["buffer"] = buffer_meta
+        return save_checkpoint(path, tensors, meta)
+
+    @classmethod
+    def load(cls, path: str | Path, env: gym.Env, **runtime: Any) -> TDMPC2:
+        """Rebuild from `save()`; `runtime` may change device/compile/bf16/threads only."""
+        unknown = set(runtime) - set(RUNTIME_KEYS)
+        if unknown:
+            raise TypeError(f"load() takes only runtime options {RUNTIME_KEYS}, got "
+                            f"{sorted(unknown)}; other settings are fixed by the checkpoint")
+        tensors, meta = load_checkpoint(path)
+        if meta.get("kind") != KIND:
+            raise ValueError(f"{path} is a {meta.get('kind')!r} checkpoint, not {KIND!r}")
+        obs_dim, action_dim = check_box_env(env)
+        if (obs_dim, action_dim) != (meta["obs_dim"], meta["action_dim"]):
+            raise ValueError(f"{path} was trained with obs/action dims "
+                             f"({meta['obs_dim']}, {meta['action_dim']}); this env has "
+                             f"({obs_dim}, {action_dim})")
+        config = from_dict(TDMPC2Config, {**meta["config"], **runtime})
+        agent = cls(env, config, extras=meta.get("extras") or None)
+        agent._restore(tensors, meta)
+        return agent
+
+    def _restore(self, tensors: dict[str, torch.Tensor], meta: dict[str, Any]) -> None:
+        device = self.device
+        self.model.load_state_dict({k[len("model/"):]: v for k, v in tensors.items()
+                                    if k.startswith("model/")})
+        for i, p in enumerate(self.model.target_params):
+            p.copy_(tensors[f"target/{i}"])
+        load_optimizer_state("optim", self.optim, tensors, meta["optim"])
+        load_optimizer_state("pi_optim", self.pi_optim, tensors, meta["pi_optim"])
+        self.scale.value.copy_(tensors["scale"].to(device))
+        torch.set_rng_state(tensors["torch_rng"])
+        self.rng.bit_generator.state = meta["rng"]
+        self.num_timesteps = int(meta["num_timesteps"])
+        self.num_updates = int(meta["num_updates"])
+        self.num_episodes = int(meta["num_episodes"])
+        if meta.get("buffer"):
+            arrays = {k[len("buffer/"):]: v.numpy() for k, v in tensors.items()
+                      if k.startswith("buffer/")}
+            self.buffer.load_state(arrays, meta["buffer"])
+        self._obs = None
+
+    def __repr__(self) -> str:
+        params = sum(p.numel() for p in self.model.parameters())
+        return (f"TDMPC2({self.cfg.model_size}: {params / 1e6:.2f}M params, mpc={self.cfg.mpc}, "
+                f"samples={self.cfg.num_samples}, iterations={self.cfg.iterations}, "
+                f"device={self.device}, steps={self.num_timesteps})")
+
+
+def _fill(metrics: dict[str, float], agent: TDMPC2) -> dict[str, float]:
+    """Train-CSV columns stay fixed: missing losses (seed phase) are written as NaN."""
+    keys = ("loss", "pi_loss", "grad_norm", "consistency", "reward", "value", "termination",
+            "pi_log_prob", "q_scale")
+    return {k: metrics.get(k, math.nan) for k in keys}
