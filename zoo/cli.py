@@ -142,13 +142,55 @@ def _train_expert(args: argparse.Namespace) -> int:
     return 0
 
 
-SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [_add_plan, _add_train_expert]
+def _add_experts(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "experts",
+        help="evaluate the expert library on its own tasks and the others",
+        description="Evaluate every trained expert (mean action, unshaped HWM reward, fixed "
+        "seeds) on its own task and on every other task it can run on; print a table.",
+    )
+    p.add_argument("names", nargs="*", help="experts to evaluate (default: all with weights)")
+    p.add_argument("--episodes", type=int, default=10, help="episodes per cell (default 10)")
+    p.add_argument("--own-task-only", action="store_true", help="skip the other tasks")
+    p.add_argument("--video", metavar="DIR", help="record one own-task episode per expert")
+    p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    p.set_defaults(func=_experts)
+
+
+def _experts(args: argparse.Namespace) -> int:
+    import json
+
+    from hwm_agents.common.checkpoint import CheckpointError
+    from hwm_agents.experts.evaluate import evaluate_library, format_table
+
+    if args.episodes < 1:
+        print("hwm-zoo experts: error: --episodes must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        rows = evaluate_library(args.names or None, args.episodes, video_dir=args.video)
+    except (KeyError, CheckpointError, ValueError) as err:
+        print(f"hwm-zoo experts: error: {err}", file=sys.stderr)
+        return 2
+    if args.own_task_only:
+        rows = [r for r in rows if r["own_task"]]
+    if not rows:
+        print("no expert has trained weights yet; train one with `hwm-zoo train-expert NAME`")
+        return 1
+    print(format_table(rows))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(rows, f, indent=1)
+    return 0
+
+
+SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
+    _add_plan, _add_train_expert, _add_experts]
 """Parser builders, one per subcommand; add yours here."""
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="hwm-zoo", description="HWM agent zoo command line (subcommands so far: plan)."
+        prog="hwm-zoo", description="HWM agent zoo command line."
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for add in SUBCOMMANDS:

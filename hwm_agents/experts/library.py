@@ -115,6 +115,12 @@ def check_compatible(card: Mapping[str, Any], layout: Mapping[str, slice] | None
                                  f"this env's has size {have}")
 
 
+def has_weights(name: str, root: str | Path | None = None) -> bool:
+    """Whether expert `name` has trained weights in the library."""
+    root = Path(root) if root is not None else library_root()
+    return (root / name / f"{POLICY}.json").is_file()
+
+
 def load_expert(name: str, *, layout: Mapping[str, slice] | None = None,
                 root: str | Path | None = None):
     """The frozen expert `name` from the library, verified (sha256) and checked against the env.
@@ -145,5 +151,5 @@ def load_library(names: Iterable[str] | None = None, *, layout: Mapping[str, sli
     """{name: ExpertPolicy} for `names` (default: every expert with trained weights)."""
     root = Path(root) if root is not None else library_root()
     if names is None:
-        names = [p.name for p in sorted(root.iterdir()) if (p / f"{POLICY}.json").is_file()]
+        names = [p.name for p in sorted(root.iterdir()) if has_weights(p.name, root)]
     return {name: load_expert(name, layout=layout, root=root) for name in names}

@@ -1,0 +1,154 @@
+"""The expert library: verified loading, refusals, inference, and the shipped experts' skill."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import hwm_envs  # noqa: F401
+from hwm_agents.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from hwm_agents.common.evaluation import run_episodes
+from hwm_agents.experts import library_root, load_expert, write_manifest
+from hwm_agents.experts.evaluate import bound_policy
+from hwm_agents.experts.library import has_weights
+from hwm_agents.experts.policy import ExpertPolicy
+from hwm_agents.experts.shaping import ScaledActions, Shaping
+from hwm_agents.experts.train import ExpertRecipe, make_training_env
+from hwm_envs.registration import layout_hash, obs_layout_of
+
+needs_stand = pytest.mark.skipif(not has_weights("stand"), reason="stand expert not trained")
+
+
+@pytest.fixture
+def library(tmp_path):
+    """A private copy of the shipped library to tamper with."""
+    root = tmp_path / "experts"
+    shutil.copytree(library_root(), root)
+    return root
+
+
+def toy_expert(parts=("proprio", "goal_rel")) -> ExpertPolicy:
+    sizes = {"proprio": 49, "goal_rel": 3}
+    dim = sum(sizes[p] for p in parts)
+    torch.manual_seed(0)
+    layers = [(torch.randn(16, dim) * 0.3, torch.zeros(16)), (torch.randn(19, 16), torch.zeros(19))]
+    return ExpertPolicy("toy", parts, sizes, layers, torch.full((19,), -1.0), torch.zeros(dim),
+                        torch.ones(dim), action_scale=0.5)
+
+
+def test_layout_helpers_match_the_envs():
+    for env_id in hwm_envs.ENV_IDS:
+        layout = gym.make(env_id).unwrapped.obs_layout
+        assert {k: (v.start, v.stop) for k, v in layout.items()} == obs_layout_of(env_id)
+    assert layout_hash("HWM-Stand-v0") != layout_hash("HWM-Reach-v0")
+
+
+def test_batched_and_single_inference_agree():
+    expert = toy_expert()
+    env = gym.make("HWM-Reach-v0")
+    layout = env.unwrapped.obs_layout
+    obs = np.stack([env.reset(seed=s)[0] for s in range(4)])
+    batched = expert.act(obs, layout)
+    assert batched.shape == (4, 19) and np.abs(batched).max() <= 0.5
+    for i in range(4):
+        np.testing.assert_allclose(expert.act(obs[i], layout), batched[i], rtol=1e-5, atol=1e-6)
+    parts = {"proprio": obs[:, layout["proprio"]], "goal_rel": obs[:, layout["goal_rel"]]}
+    np.testing.assert_allclose(expert.act(parts), batched, rtol=1e-5, atol=1e-6)
+    dist = expert.distribution(obs[0], layout)
+    np.testing.assert_allclose(dist.mean, batched[0], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(dist.std, 0.5 * np.exp(-1.0) * np.ones(19), rtol=1e-6)
+
+
+def test_inference_input_errors_are_clear():
+    expert = toy_expert()
+    layout = gym.make("HWM-Stand-v0").unwrapped.obs_layout
+    with pytest.raises(KeyError, match="goal_rel"):
+        expert.act(np.zeros(49, np.float32), layout)
+    with pytest.raises(ValueError, match="obs_layout"):
+        expert.act(np.zeros(52, np.float32))
+    with pytest.raises(ValueError, match="NaN"):
+        expert.act({"proprio": np.full(49, np.nan), "goal_rel": np.zeros(3)})
+    with pytest.raises(ValueError, match="shape"):
+        expert.act({"proprio": np.zeros(48), "goal_rel": np.zeros(3)})
+
+
+def test_target_slot_is_bound_to_the_door_handle():
+    expert = toy_expert()
+    env = gym.make("HWM-Door-v0")
+    obs, _ = env.reset(seed=0)
+    layout = env.unwrapped.obs_layout
+    act = bound_policy(expert, env, "goal_rel")
+    parts = {"proprio": obs[layout["proprio"]], "goal_rel": obs[layout["handle_rel"]]}
+    np.testing.assert_allclose(act(obs), expert.act(parts))
+    assert bound_policy(expert, gym.make("HWM-Stand-v0"), "goal_rel") is None
+
+
+def test_training_wrappers_shape_the_reward_and_terminate_falls():
+    recipe = ExpertRecipe(env_id="HWM-Stand-v0", alive_bonus=1.0, posture_penalty=0.0)
+    env = make_training_env(recipe)
+    assert isinstance(env, Shaping) and isinstance(env.env, ScaledActions)
+    env.reset(seed=0)
+    raw = gym.make("HWM-Stand-v0")
+    raw.reset(seed=0)
+    _, shaped_r, *_ = env.step(np.zeros(19, np.float32))
+    _, raw_r, *_ = raw.step(np.zeros(19, np.float32))
+    assert shaped_r == pytest.approx(raw_r + 1.0, abs=1e-6)
+    with pytest.raises(ValueError, match="action scale"):
+        ScaledActions(gym.make("HWM-Stand-v0"), 1.5)
+
+
+def test_missing_expert_and_untrained_expert_errors(library):
+    with pytest.raises(KeyError, match="no expert 'fly'"):
+        load_expert("fly", root=library)
+    for file in (library / "run").glob("policy.*"):
+        file.unlink()
+    with pytest.raises(CheckpointError, match="no trained weights"):
+        load_expert("run", root=library)
+
+
+@needs_stand
+def test_tampered_expert_is_refused(library):
+    blob = library / "stand" / "policy.safetensors"
+    data = bytearray(blob.read_bytes())
+    data[-3] ^= 0x10
+    blob.write_bytes(bytes(data))
+    with pytest.raises(CheckpointError, match="sha256"):
+        load_expert("stand", root=library)
+
+
+@needs_stand
+def test_layout_mismatch_is_refused(library):
+    tensors, meta = load_checkpoint(library / "stand" / "policy")
+    save_checkpoint(library / "stand" / "policy", tensors, {**meta, "layout_hash": "0" * 64})
+    write_manifest(library)
+    with pytest.raises(ValueError, match="different observation layout"):
+        load_expert("stand", root=library)
+    save_checkpoint(library / "stand" / "policy", tensors, {**meta, "env_id": "HWM-Fly-v0"})
+    write_manifest(library)
+    with pytest.raises(ValueError, match="does not provide"):
+        load_expert("stand", root=library)
+
+
+@needs_stand
+def test_expert_card_records_its_provenance():
+    record = json.loads((library_root() / "stand" / "policy.json").read_text())
+    meta = record["meta"]
+    assert meta["env_id"] == "HWM-Stand-v0" and meta["obs_parts"] == ["proprio"]
+    assert meta["training"]["steps"] >= 1_000_000 and "hardware" in meta["training"]
+    assert (library_root() / "stand" / "policy.safetensors").stat().st_size < 5_000_000
+
+
+@needs_stand
+def test_shipped_stand_expert_stays_up_where_zero_actions_fall():
+    env = gym.make("HWM-Stand-v0", max_episode_steps=300)
+    expert = load_expert("stand", layout=env.unwrapped.obs_layout)
+    layout = env.unwrapped.obs_layout
+    skilled = run_episodes(env, lambda obs: expert.act(obs, layout), 1, seed=7)
+    zero = run_episodes(env, lambda obs: np.zeros(19, np.float32), 1, seed=7)
+    assert skilled.lengths == (300,) and zero.lengths[0] < 200
+    assert skilled.mean_return > 2 * zero.mean_return
