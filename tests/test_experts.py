@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-import hwm_envs  # noqa: F401
+import hwm_envs
 from hwm_agents.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from hwm_agents.common.evaluation import run_episodes
 from hwm_agents.experts import library_root, load_expert, write_manifest
@@ -152,3 +152,15 @@ def test_shipped_stand_expert_stays_up_where_zero_actions_fall():
     zero = run_episodes(env, lambda obs: np.zeros(19, np.float32), 1, seed=7)
     assert skilled.lengths == (300,) and zero.lengths[0] < 200
     assert skilled.mean_return > 2 * zero.mean_return
+
+
+@pytest.mark.skipif(not has_weights("walk"), reason="walk expert not trained")
+def test_shipped_walk_expert_walks_forward():
+    env = gym.make("HWM-Walk-v0", max_episode_steps=300)
+    layout = env.unwrapped.obs_layout
+    expert = load_expert("walk", layout=layout)
+    skilled = run_episodes(env, lambda obs: expert.act(obs, layout), 1, seed=7)
+    assert skilled.lengths == (300,)
+    assert env.unwrapped.data.qpos[0] > 2.0  # 6 s at about 1 m/s, from x = 0
+    zero = run_episodes(env, lambda obs: np.zeros(19, np.float32), 1, seed=7)
+    assert skilled.mean_return > 3 * zero.mean_return

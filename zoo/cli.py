@@ -183,8 +183,51 @@ def _experts(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_train(sub: argparse._SubParsersAction) -> None:
+    from hwm_agents.registry import AGENTS
+
+    p = sub.add_parser(
+        "train",
+        help="train one agent on one env (resumable, periodic evaluation)",
+        description="Train AGENT on ENV for --steps env steps with periodic evaluation and "
+        "atomic checkpoints in --out; rerunning the command resumes; a finished job is skipped.",
+    )
+    p.add_argument("agent", choices=sorted(AGENTS))
+    p.add_argument("env", help="a Gymnasium id, e.g. HWM-Walk-v0 or Pendulum-v1")
+    p.add_argument("--steps", type=int, required=True)
+    p.add_argument("--out", required=True, help="job folder")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--eval-every", type=int, default=5000)
+    p.add_argument("--eval-episodes", type=int, default=5)
+    p.add_argument("--checkpoint-every", type=int, default=5000)
+    p.add_argument("--progress", action="store_true", help="show a progress bar")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override an agent config key (repeatable), e.g. --set planning=cpu")
+    p.set_defaults(func=_train)
+
+
+def _train(args: argparse.Namespace) -> int:
+    import gymnasium as gym
+    from hwm_zoo.train import run_job
+
+    from hwm_agents.common.checkpoint import CheckpointError
+    from hwm_agents.common.config import ConfigError
+
+    try:
+        gym.spec(args.env)
+        run_job(args.agent, args.env, args.steps, args.out, overrides=args.overrides,
+                seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                checkpoint_every=args.checkpoint_every, progress=args.progress,
+                log=lambda row: print(row, flush=True))
+    except (ConfigError, CheckpointError, ValueError, TypeError, KeyError,
+            gym.error.Error) as err:
+        print(f"hwm-zoo train: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
 SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
-    _add_plan, _add_train_expert, _add_experts]
+    _add_plan, _add_train_expert, _add_experts, _add_train]
 """Parser builders, one per subcommand; add yours here."""
 
 

@@ -103,3 +103,28 @@ def check_total_steps(total_steps: Any) -> int:
     if not isinstance(total_steps, int) or isinstance(total_steps, bool) or total_steps < 0:
         raise ValueError(f"total_steps must be a non-negative integer, got {total_steps!r}")
     return total_steps
+
+
+def read_agent_checkpoint(path: str | Path, kind: str, env: gym.Env, runtime: dict[str, Any],
+                          runtime_keys: tuple[str, ...], required: tuple[str, ...] = ()
+                          ) -> tuple[dict, dict[str, Any]]:
+    """The (tensors, meta) of an agent checkpoint, checked before anything is rebuilt: only
+    `runtime_keys` may be overridden at load, the file must be a `kind` checkpoint holding the
+    `required` meta keys, and `env` must have the obs/action dimensions it was trained with."""
+    from hwm_agents.common.checkpoint import CheckpointError, load_checkpoint
+
+    unknown = set(runtime) - set(runtime_keys)
+    if unknown:
+        raise TypeError(f"load() takes only runtime options {runtime_keys}, got "
+                        f"{sorted(unknown)}; other settings are fixed by the checkpoint")
+    tensors, meta = load_checkpoint(path)
+    missing = [key for key in ("kind", "obs_dim", "action_dim", *required) if key not in meta]
+    if missing:
+        raise CheckpointError(f"{path} is not an agent checkpoint: it lacks {missing}")
+    if meta["kind"] != kind:
+        raise ValueError(f"{path} is a {meta['kind']!r} checkpoint, not {kind!r}")
+    dims, saved = check_box_env(env), (meta["obs_dim"], meta["action_dim"])
+    if dims != tuple(saved):
+        raise ValueError(f"{path} was trained with obs/action dims {tuple(saved)}; this env has "
+                         f"{dims}")
+    return tensors, meta

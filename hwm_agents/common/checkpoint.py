@@ -53,6 +53,7 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600; checkpoints are shared files
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -82,6 +83,7 @@ def save_checkpoint(
     os.close(fd)
     try:
         save_file(flat, tmp)
+        os.chmod(tmp, 0o644)
         digest = sha256_file(tmp)
         os.replace(tmp, tensor_path)
     except BaseException:

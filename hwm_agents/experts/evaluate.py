@@ -14,7 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import hwm_envs  # noqa: F401
+import hwm_envs
 from hwm_agents.common.evaluation import run_episodes
 from hwm_agents.experts.library import has_weights, library_cards, load_expert
 from hwm_agents.experts.policy import ExpertPolicy

@@ -34,6 +34,7 @@ from hwm_agents.common.checkpoint import (
 )
 from hwm_agents.common.config import load_config, to_dict
 from hwm_agents.common.evaluation import EvalResult, run_episodes
+from hwm_agents.common.normalization import load_normalizer_state, normalizer_state
 from hwm_agents.common.provenance import provenance
 from hwm_agents.experts.library import POLICY, library_root, write_manifest
 from hwm_agents.experts.policy import ExpertPolicy
@@ -157,12 +158,10 @@ def _train_state(model: Any, venv: Any, meta: dict[str, Any]) -> tuple[dict, dic
     tensors = {f"policy/{k}": v for k, v in model.policy.state_dict().items()}
     opt_tensors, opt_meta = optimizer_state("optimizer", model.policy.optimizer)
     tensors.update(opt_tensors)
-    tensors["obs_rms/mean"] = torch.as_tensor(venv.obs_rms.mean)
-    tensors["obs_rms/var"] = torch.as_tensor(venv.obs_rms.var)
-    tensors["ret_rms/mean"] = torch.as_tensor(np.atleast_1d(venv.ret_rms.mean))
-    tensors["ret_rms/var"] = torch.as_tensor(np.atleast_1d(venv.ret_rms.var))
+    norm_tensors, counts = normalizer_state(venv)
+    tensors.update(norm_tensors)
     meta = {**meta, "num_timesteps": int(model.num_timesteps), "optimizer": opt_meta,
-            "obs_rms_count": float(venv.obs_rms.count), "ret_rms_count": float(venv.ret_rms.count)}
+            "normalizer": counts}
     return tensors, meta
 
 
@@ -170,12 +169,10 @@ def _restore(model: Any, venv: Any, tensors: dict, meta: dict) -> None:
     model.policy.load_state_dict({k[len("policy/"):]: v for k, v in tensors.items()
                                   if k.startswith("policy/")})
     load_optimizer_state("optimizer", model.policy.optimizer, tensors, meta["optimizer"])
-    venv.obs_rms.mean = tensors["obs_rms/mean"].numpy().astype(np.float64)
-    venv.obs_rms.var = tensors["obs_rms/var"].numpy().astype(np.float64)
-    venv.obs_rms.count = meta["obs_rms_count"]
-    venv.ret_rms.mean = float(tensors["ret_rms/mean"][0])
-    venv.ret_rms.var = float(tensors["ret_rms/var"][0])
-    venv.ret_rms.count = meta["ret_rms_count"]
+    # Runs started before the counts moved under "normalizer" (walk, 2026-12-14) keep theirs flat.
+    counts = meta.get("normalizer") or {"obs_count": meta["obs_rms_count"],
+                                        "ret_count": meta["ret_rms_count"]}
+    load_normalizer_state(venv, tensors, counts)
     model.num_timesteps = int(meta["num_timesteps"])
 
 

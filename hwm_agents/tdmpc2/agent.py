@@ -11,8 +11,6 @@ repo), and the Q ensemble evaluates only the members a call uses.
 from __future__ import annotations
 
 import contextlib
-import math
-import time
 from pathlib import Path
 from typing import Any
 
@@ -23,22 +21,18 @@ import torch.nn.functional as F
 
 from hwm_agents.common.agent import (
     ActionRescaler,
-    Agent,
-    Callback,
-    TrainEvent,
     check_box_env,
-    check_total_steps,
+    read_agent_checkpoint,
 )
 from hwm_agents.common.buffer import EpisodeReplayBuffer
 from hwm_agents.common.checkpoint import (
-    load_checkpoint,
     load_optimizer_state,
     optimizer_state,
     save_checkpoint,
 )
 from hwm_agents.common.config import from_dict, to_dict
 from hwm_agents.common.device import resolve_device, seed_everything
-from hwm_agents.common.logging import CSVLogger, Progress
+from hwm_agents.common.loop import ReplayAgent
 from hwm_agents.common.math import TwoHot, soft_ce
 from hwm_agents.tdmpc2.config import TDMPC2Config
 from hwm_agents.tdmpc2.world_model import WorldModel
@@ -66,13 +60,17 @@ class RunningScale:
         self.value.lerp_((high - low).clamp(min=1.0), self.tau)
 
 
-class TDMPC2(Agent):
+class TDMPC2(ReplayAgent):
     """TD-MPC2 for any Gymnasium env with flat Box spaces (actions rescaled to [-1, 1]).
 
     `TDMPC2(env, config, **overrides)`: `config` a `TDMPC2Config` (default: the 5M model),
     keyword overrides replace its fields (validated). `extras` names per-transition vectors the
     buffer stores beside each transition (the MetaWorld agent stores `a_ref`).
     """
+
+    KIND = KIND
+    METRICS = ("loss", "pi_loss", "grad_norm", "consistency", "reward", "value", "termination",
+               "pi_log_prob", "q_scale")
 
     def __init__(self, env: gym.Env, config: TDMPC2Config | None = None, *,
                  extras: dict[str, int] | None = None, **overrides: Any) -> None:
@@ -106,11 +104,8 @@ class TDMPC2(Agent):
         self.buffer = EpisodeReplayBuffer(cfg.buffer_size, obs_dim, action_dim, extras)
         self.rho = cfg.rho ** torch.arange(cfg.horizon + 1, device=self.device,
                                            dtype=torch.float32)
-        self.num_timesteps = 0
-        self.num_updates = 0
-        self.num_episodes = 0
-        self._obs: np.ndarray | None = None  # the observation of an episode in progress
-        self._episode_return, self._episode_length = 0.0, 0
+        self.seed = cfg.seed
+        self._init_loop()
         self._prev_mean: torch.Tensor | None = None
         self._value = self._estimate_value
         self._model_loss = self._world_model_loss
@@ -316,64 +311,12 @@ class TDMPC2(Agent):
             return self._seed_action(), {}
         return self.act_normalized(obs, deterministic=False), {}
 
-    def _on_episode_start(self, obs: np.ndarray) -> None:
-        """Hook: called with the first observation of every training episode."""
-
-    def learn(self, total_steps: int, callback: Callback | None = None,
-              log_dir: str | Path | None = None, progress: bool = False) -> TDMPC2:
-        """Collect and update until `total_steps` env steps (seed phase, then UTD updates)."""
-        check_total_steps(total_steps)
+    def _updates_due(self) -> int:
+        """`pretrain_updates` when the seed phase ends, then `utd` per step."""
         cfg = self.cfg
-        logger = CSVLogger(Path(log_dir) / "train.csv") if log_dir is not None else None
-        bar = Progress(total_steps, self.num_timesteps, progress, "tdmpc2")
-        sums: dict[str, float] = {}
-        count = 0
-        started = time.time()
-        try:
-            while self.num_timesteps < total_steps:
-                if self._obs is None:
-                    self._obs, _ = self.env.reset(seed=cfg.seed * 100_003 + self.num_episodes)
-                    self.buffer.start_episode(self._obs)
-                    self.reset()
-                    self._on_episode_start(self._obs)
-                    self._episode_return, self._episode_length = 0.0, 0
-                action, extras = self._collect_action(self._obs)
-                next_obs, reward, terminated, truncated, _ = self.env.step(
-                    self.rescaler.to_env(action))
-                self.buffer.add(action, float(reward), bool(terminated), next_obs, **extras)
-                self.num_timesteps += 1
-                self._episode_return += float(reward)
-                self._episode_length += 1
-                self._obs = next_obs
-                updates = 0
-                if self.num_timesteps == cfg.seed_steps:
-                    updates = cfg.pretrain_updates
-                elif self.num_timesteps > cfg.seed_steps:
-                    updates = cfg.utd
-                for _ in range(updates):
-                    for k, v in self.update().items():
-                        sums[k] = sums.get(k, 0.0) + v
-                    count += 1
-                bar.update(1)
-                if terminated or truncated:
-                    self.buffer.end_episode()
-                    self._obs = None
-                    self.num_episodes += 1
-                    metrics = {k: v / count for k, v in sums.items()} if count else {}
-                    event = TrainEvent(self.num_timesteps, self.num_episodes,
-                                       self._episode_return, self._episode_length, metrics)
-                    if logger is not None:
-                        logger.log({"step": event.step, "episode": event.episode,
-                                    "return": event.episode_return,
-                                    "length": event.episode_length,
-                                    "wall_s": time.time() - started, **_fill(metrics, self)})
-                    bar.update(0, ret=self._episode_return)
-                    sums, count = {}, 0
-                    if callback is not None and callback(self, event) is False:
-                        break
-        finally:
-            bar.close()
-        return self
+        if self.num_timesteps == cfg.seed_steps:
+            return cfg.pretrain_updates
+        return cfg.utd if self.num_timesteps > cfg.seed_steps else 0
 
     # --- checkpoints ----------------------------------------------------------------------------
     def save(self, path: str | Path, include_buffer: bool = True) -> Path:
@@ -388,9 +331,8 @@ class TDMPC2(Agent):
         tensors["torch_rng"] = torch.get_rng_state()
         meta: dict[str, Any] = {
             "kind": KIND, "config": to_dict(self.config), "obs_dim": self.obs_dim,
-            "action_dim": self.action_dim, "num_timesteps": self.num_timesteps,
-            "num_updates": self.num_updates, "num_episodes": self.num_episodes,
-            "optim": opt_meta, "pi_optim": pi_meta, "rng": self.rng.bit_generator.state,
+            "action_dim": self.action_dim, **self._loop_state(), "optim": opt_meta,
+            "pi_optim": pi_meta, "rng": self.rng.bit_generator.state,
             "extras": {k: v.shape[1] for k, v in self.buffer.extras.items()},
             "buffer": None,
         }
@@ -403,18 +345,8 @@ class TDMPC2(Agent):
     @classmethod
     def load(cls, path: str | Path, env: gym.Env, **runtime: Any) -> TDMPC2:
         """Rebuild from `save()`; `runtime` may change device/compile/bf16/threads only."""
-        unknown = set(runtime) - set(RUNTIME_KEYS)
-        if unknown:
-            raise TypeError(f"load() takes only runtime options {RUNTIME_KEYS}, got "
-                            f"{sorted(unknown)}; other settings are fixed by the checkpoint")
-        tensors, meta = load_checkpoint(path)
-        if meta.get("kind") != KIND:
-            raise ValueError(f"{path} is a {meta.get('kind')!r} checkpoint, not {KIND!r}")
-        obs_dim, action_dim = check_box_env(env)
-        if (obs_dim, action_dim) != (meta["obs_dim"], meta["action_dim"]):
-            raise ValueError(f"{path} was trained with obs/action dims "
-                             f"({meta['obs_dim']}, {meta['action_dim']}); this env has "
-                             f"({obs_dim}, {action_dim})")
+        tensors, meta = read_agent_checkpoint(path, KIND, env, runtime, RUNTIME_KEYS,
+                                              ("config", "optim", "pi_optim"))
         config = from_dict(TDMPC2Config, {**meta["config"], **runtime})
         agent = cls(env, config, extras=meta.get("extras") or None)
         agent._restore(tensors, meta)
@@ -431,14 +363,11 @@ class TDMPC2(Agent):
         self.scale.value.copy_(tensors["scale"].to(device))
         torch.set_rng_state(tensors["torch_rng"])
         self.rng.bit_generator.state = meta["rng"]
-        self.num_timesteps = int(meta["num_timesteps"])
-        self.num_updates = int(meta["num_updates"])
-        self.num_episodes = int(meta["num_episodes"])
+        self._restore_loop(meta)
         if meta.get("buffer"):
             arrays = {k[len("buffer/"):]: v.numpy() for k, v in tensors.items()
                       if k.startswith("buffer/")}
             self.buffer.load_state(arrays, meta["buffer"])
-        self._obs = None
 
     def __repr__(self) -> str:
         params = sum(p.numel() for p in self.model.parameters())
@@ -446,9 +375,3 @@ class TDMPC2(Agent):
                 f"samples={self.cfg.num_samples}, iterations={self.cfg.iterations}, "
                 f"device={self.device}, steps={self.num_timesteps})")
 
-
-def _fill(metrics: dict[str, float], agent: TDMPC2) -> dict[str, float]:
-    """Train-CSV columns stay fixed: missing losses (seed phase) are written as NaN."""
-    keys = ("loss", "pi_loss", "grad_norm", "consistency", "reward", "value", "termination",
-            "pi_log_prob", "q_scale")
-    return {k: metrics.get(k, math.nan) for k in keys}

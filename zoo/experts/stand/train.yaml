@@ -1,6 +1,6 @@
 # hwm-zoo train-expert stand — SB3 PPO recipe (keys: hwm_agents.experts.train.ExpertRecipe)
 env_id: HWM-Stand-v0
-steps: 3000000
+steps: 2000000   # shipped at 2M (eval 892 at 2.0M; 3M budget was cut: plateaued since 1M)
 envs: 8
 action_scale: 0.3      # policy output [-1, 1] -> 0.3 of each joint's range around the keyframe
 alive_bonus: 1.0       # shaping, training only

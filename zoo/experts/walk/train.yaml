@@ -1,6 +1,6 @@
 # hwm-zoo train-expert walk — SB3 PPO recipe (keys: hwm_agents.experts.train.ExpertRecipe)
 env_id: HWM-Walk-v0
-steps: 4000000
+steps: 2000000
 envs: 8
 action_scale: 0.5
 alive_bonus: 0.5

@@ -1,0 +1,125 @@
+"""One training job: an agent on an env for a step budget, evaluated periodically, resumable.
+
+    hwm-zoo train tdmpc2 HWM-Stand-v0 --steps 50000 --out zoo/results/tdmpc2/stand/seed0 \
+        --set planning=cpu --set model_size=1M
+
+The job folder holds `checkpoint.*` (agent with its replay buffer, written atomically every
+`--checkpoint-every` steps and at the end), `train.csv` (per episode), `eval.csv` (every
+`--eval-every` steps: mean/std return and success over `--eval-episodes` seeded episodes),
+`result.json` (provenance: commit, command, config, package versions, hardware, wall time) and
+`curve.png`. Rerunning the same command resumes from the checkpoint; a finished job is skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+import hwm_envs  # noqa: F401
+from hwm_agents.common.agent import Agent
+from hwm_agents.common.checkpoint import atomic_write_text, checkpoint_exists
+from hwm_agents.common.config import parse_overrides, to_dict
+from hwm_agents.common.logging import CSVLogger
+from hwm_agents.common.provenance import provenance
+from hwm_agents.registry import agent_class
+
+EVAL_SEED = 1_000_000  # evaluation episodes never reuse training seeds
+
+
+def run_job(agent_name: str, env_id: str, steps: int, out: str | Path, *,
+            overrides: dict[str, Any] | list[str] | None = None, seed: int = 0,
+            eval_every: int = 5000, eval_episodes: int = 5, checkpoint_every: int = 5000,
+            progress: bool = False, log: Any = print) -> dict[str, Any]:
+    """Train, evaluate and checkpoint; returns the result record (also in result.json)."""
+    if steps < 1 or eval_every < 1 or eval_episodes < 1 or checkpoint_every < 1:
+        raise ValueError("steps, eval_every, eval_episodes and checkpoint_every must be >= 1")
+    out = Path(out)
+    result_path = out / "result.json"
+    if result_path.is_file():
+        record = json.loads(result_path.read_text())
+        if record.get("finished") and record.get("steps") == steps:
+            log(f"{out}: finished already, skipped")
+            return record
+    values = parse_overrides(overrides) if isinstance(overrides, list) else dict(overrides or {})
+    cls = agent_class(agent_name)
+    env, eval_env = gym.make(env_id), gym.make(env_id)
+    ckpt = out / "checkpoint"
+    if checkpoint_exists(ckpt):
+        agent: Agent = cls.load(ckpt, env)
+        log(f"{out}: resumed at step {agent.num_timesteps}")
+    else:
+        agent = cls(env, seed=seed, **values)
+    out.mkdir(parents=True, exist_ok=True)
+    evals = CSVLogger(out / "eval.csv")
+    wall = float(json.loads(result_path.read_text()).get("wall_s", 0.0)) \
+        if result_path.is_file() else 0.0
+    started = time.time()
+
+    def evaluate() -> None:
+        result = agent.evaluate(eval_env, eval_episodes, seed=EVAL_SEED)
+        row = {"step": agent.num_timesteps, "wall_s": round(wall + time.time() - started, 1),
+               **{k: round(v, 3) for k, v in result.summary().items()}}
+        evals.log(row)
+        log(row)
+
+    def write_record(finished: bool) -> dict[str, Any]:
+        record = {"agent": agent_name, "env_id": env_id, "steps": steps, "seed": seed,
+                  "finished": finished, "num_timesteps": agent.num_timesteps,
+                  "wall_s": round(wall + time.time() - started, 1),
+                  "config": to_dict(agent.config), "overrides": values, **provenance()}
+        atomic_write_text(result_path, json.dumps(record, indent=1) + "\n")
+        return record
+
+    next_eval = (agent.num_timesteps // eval_every + 1) * eval_every
+    next_ckpt = (agent.num_timesteps // checkpoint_every + 1) * checkpoint_every
+    if agent.num_timesteps == 0:
+        evaluate()
+
+    while agent.num_timesteps < steps:
+        agent.learn(min(next_eval, next_ckpt, steps), log_dir=out, progress=progress)
+        if agent.num_timesteps >= next_eval or agent.num_timesteps >= steps:
+            evaluate()
+            next_eval += eval_every
+        if agent.num_timesteps >= next_ckpt or agent.num_timesteps >= steps:
+            agent.save(ckpt)
+            write_record(finished=False)
+            next_ckpt += checkpoint_every
+    agent.save(ckpt)
+    record = write_record(finished=True)
+    plot_curve(out)
+    return record
+
+
+def plot_curve(out: str | Path) -> Path | None:
+    """eval.csv → curve.png (mean ± std of the evaluation return over env steps)."""
+    import csv
+
+    out = Path(out)
+    with open(out / "eval.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = [int(r["step"]) for r in rows]
+    y = [float(r["return_mean"]) for r in rows]
+    s = [float(r["return_std"]) for r in rows]
+    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=120)
+    ax.plot(x, y)
+    ax.fill_between(x, [a - b for a, b in zip(y, s, strict=True)],
+                    [a + b for a, b in zip(y, s, strict=True)], alpha=0.25)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("eval return")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out / "curve.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
