@@ -6,9 +6,9 @@ import json
 import socket
 
 import pytest
-from hwm_zoo.cli import main
 
 from hwm_agents.semantic import Plan
+from hwm_zoo.cli import main
 
 
 def test_plan_prints_weights_and_steps(capsys: pytest.CaptureFixture[str]) -> None:

@@ -208,10 +208,10 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     import gymnasium as gym
-    from hwm_zoo.train import run_job
 
     from hwm_agents.common.checkpoint import CheckpointError
     from hwm_agents.common.config import ConfigError
+    from hwm_zoo.train import run_job
 
     try:
         gym.spec(args.env)

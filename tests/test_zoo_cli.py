@@ -1,0 +1,88 @@
+"""End-to-end tests of the hwm-zoo jobs: train (resume, skip), train-expert, experts."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+
+import pytest
+
+from hwm_agents.experts import library_root
+from hwm_zoo.cli import main
+
+TINY_TDMPC2 = ["--set", "model_size=1M", "--set", "enc_dim=32", "--set", "mlp_dim=64",
+               "--set", "latent_dim=32", "--set", "num_samples=32", "--set", "num_elites=4",
+               "--set", "num_pi_trajs=2", "--set", "iterations=2", "--set", "batch_size=32",
+               "--set", "seed_steps=100", "--set", "pretrain_updates=5", "--set", "threads=1"]
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
+    out = tmp_path / "job"
+    args = ["train", "tdmpc2", "Pendulum-v1", "--out", str(out), "--eval-every", "100",
+            "--eval-episodes", "1", "--checkpoint-every", "100", *TINY_TDMPC2]
+    assert main([*args, "--steps", "200"]) == 0
+    assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100, 200]
+    record = json.loads((out / "result.json").read_text())
+    assert record["finished"] and record["num_timesteps"] == 200
+    assert record["config"]["mlp_dim"] == 64 and "hardware" in record and "commit" in record
+    assert (out / "curve.png").stat().st_size > 1000
+    assert main([*args, "--steps", "200"]) == 0
+    assert "finished already" in capsys.readouterr().out
+    assert main([*args, "--steps", "300"]) == 0  # a larger budget resumes from the checkpoint
+    assert "resumed at step 200" in capsys.readouterr().out
+    assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100, 200, 300]
+    # a resumed run starts a fresh episode: Pendulum's 200-step episode is still open at 300
+    assert [int(r["step"]) for r in _rows(out / "train.csv")] == [200]
+
+
+def test_train_job_errors_are_clear(tmp_path, capsys):
+    out = str(tmp_path / "x")
+    assert main(["train", "tdmpc2", "HWM-Fly-v0", "--steps", "10", "--out", out]) == 2
+    assert "HWM-Fly" in capsys.readouterr().err
+    assert main(["train", "tdmpc2", "Pendulum-v1", "--steps", "10", "--out", out,
+                 "--set", "horizn=3"]) == 2
+    assert "did you mean horizon" in capsys.readouterr().err
+    assert main(["train", "tdmpc2", "Pendulum-v1", "--steps", "0", "--out", out]) == 2
+    with pytest.raises(SystemExit):
+        main(["train", "nosuchagent", "Pendulum-v1", "--steps", "10", "--out", out])
+
+
+def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
+    """A tiny run: checkpoint, curve, resume, publish into a private library copy."""
+    root = tmp_path / "experts"
+    shutil.copytree(library_root(), root)
+    monkeypatch.setattr("hwm_agents.experts.library.library_root", lambda: root)
+    monkeypatch.setattr("hwm_agents.experts.train.library_root", lambda: root)
+    run = tmp_path / "run"
+    common = ["train-expert", "stand", "--run-dir", str(run), "--set", "envs=2",
+              "--set", "n_steps=256", "--set", "batch_size=256", "--set", "epochs=1",
+              "--set", "chunk_steps=512", "--set", "eval_episodes=1", "--set", "hidden=[32, 32]"]
+    assert main([*common, "--steps", "512", "--no-publish"]) == 0
+    assert len(_rows(run / "curve.csv")) == 1
+    assert main([*common, "--steps", "512"]) == 2  # exists: needs --resume
+    assert "--resume" in capsys.readouterr().err
+    assert main([*common, "--steps", "1024", "--resume"]) == 0
+    assert [int(r["steps"]) for r in _rows(run / "curve.csv")] == [512, 1024]
+    record = json.loads((root / "stand" / "policy.json").read_text())
+    assert record["tensors"] == "policy.safetensors"
+    assert record["meta"]["hidden"] == [32, 32] and record["meta"]["training"]["steps"] >= 512
+    from hwm_agents.experts import load_expert
+
+    assert load_expert("stand", root=root).layers[0][0].shape == (32, 49)
+    assert main(["train-expert", "stand", "--set", "nosuch=1", "--run-dir", str(run)]) == 2
+
+
+def test_experts_command_prints_the_table(capsys):
+    if not (library_root() / "stand" / "policy.json").is_file():
+        pytest.skip("no trained expert")
+    assert main(["experts", "stand", "--episodes", "1", "--own-task-only"]) == 0
+    out = capsys.readouterr().out
+    assert "| stand | HWM-Stand-v0 (own task) |" in out
+    assert main(["experts", "fly"]) == 2
+    assert main(["experts", "--episodes", "0"]) == 2
