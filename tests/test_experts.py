@@ -164,3 +164,15 @@ def test_shipped_walk_expert_walks_forward():
     assert env.unwrapped.data.qpos[0] > 2.0  # 6 s at about 1 m/s, from x = 0
     zero = run_episodes(env, lambda obs: np.zeros(19, np.float32), 1, seed=7)
     assert skilled.mean_return > 3 * zero.mean_return
+
+
+@needs_stand
+def test_evaluation_is_recorded_in_the_card_and_manifest(library):
+    from hwm_agents.experts.evaluate import record_evaluation
+
+    row = {"expert": "stand", "env_id": "HWM-Stand-v0", "own_task": True, "return_mean": 1.0,
+           "return_std": 0.0, "length_mean": 1000.0, "success_rate": 1.0, "episodes": 1,
+           "bar": 800.0}
+    record_evaluation([row], root=library)
+    expert = load_expert("stand", root=library)  # the manifest was rewritten: still verified
+    assert expert.meta["evaluation"]["rows"][0]["env_id"] == "HWM-Stand-v0"

@@ -154,6 +154,8 @@ def _add_experts(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--own-task-only", action="store_true", help="skip the other tasks")
     p.add_argument("--video", metavar="DIR", help="record one own-task episode per expert")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
+    p.add_argument("--record", action="store_true",
+                   help="write the rows into each expert's model card (and the manifest)")
     p.set_defaults(func=_experts)
 
 
@@ -161,7 +163,7 @@ def _experts(args: argparse.Namespace) -> int:
     import json
 
     from hwm_agents.common.checkpoint import CheckpointError
-    from hwm_agents.experts.evaluate import evaluate_library, format_table
+    from hwm_agents.experts.evaluate import evaluate_library, format_table, record_evaluation
 
     if args.episodes < 1:
         print("hwm-zoo experts: error: --episodes must be >= 1", file=sys.stderr)
@@ -180,6 +182,8 @@ def _experts(args: argparse.Namespace) -> int:
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)
+    if args.record:
+        record_evaluation(rows)
     return 0
 
 

@@ -89,3 +89,20 @@ def format_table(rows: list[dict[str, Any]]) -> str:
         lines.append(f"| {r['expert']} | {env} | {r['return_mean']:.1f} ± {r['return_std']:.1f} "
                      f"| {r['success_rate']:.0%} | {r['bar']:g} | {r['length_mean']:.0f} |")
     return "\n".join(lines)
+
+
+def record_evaluation(rows: list[dict[str, Any]], root: str | Path | None = None) -> None:
+    """Write each expert's rows into its model card (`policy.json` meta "evaluation") and
+    rewrite the manifest, so the card carries the table the README shows."""
+    from hwm_agents.common.checkpoint import load_checkpoint, save_checkpoint
+    from hwm_agents.experts.library import POLICY, library_root, write_manifest
+
+    root = Path(root) if root is not None else library_root()
+    for name in sorted({row["expert"] for row in rows}):
+        path = root / name / POLICY
+        tensors, meta = load_checkpoint(path)
+        meta["evaluation"] = {"seed": EVAL_SEED, "rows": [
+            {k: v for k, v in row.items() if k != "expert"} for row in rows
+            if row["expert"] == name]}
+        save_checkpoint(path, tensors, meta)
+    write_manifest(root)
