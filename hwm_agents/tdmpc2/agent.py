@@ -87,8 +87,12 @@ class TDMPC2(ReplayAgent):
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         self.rng = seed_everything(cfg.seed)
+        # Training noise and member draws come from one stream; deterministic acting reseeds a
+        # second one per call, so evaluation never replays or disturbs the training stream.
         self.plan_generator = torch.Generator(device=self.device)
         self.plan_generator.manual_seed(cfg.seed)
+        self.eval_generator = torch.Generator(device=self.device)
+        self._generator = self.plan_generator
         self.model = WorldModel(cfg, obs_dim, action_dim).to(self.device).eval()
         m = self.model
         self.optim = torch.optim.Adam([
@@ -122,14 +126,14 @@ class TDMPC2(ReplayAgent):
         return torch.autocast(self.device.type, dtype=torch.bfloat16)
 
     def _randn(self, *shape: int) -> torch.Tensor:
-        return torch.randn(*shape, device=self.device, generator=self.plan_generator)
+        return torch.randn(*shape, device=self.device, generator=self._generator)
 
     def _pair(self) -> torch.Tensor:
         """Two random Q members, as the official code draws for every `min`/`avg` call."""
         if self.cfg.num_q == 2:
             return torch.arange(2, device=self.device)
         return torch.randperm(self.cfg.num_q, device=self.device,
-                              generator=self.plan_generator)[:2]
+                              generator=self._generator)[:2]
 
     def _q(self, z: torch.Tensor, a: torch.Tensor, members: torch.Tensor, **kw: bool
            ) -> torch.Tensor:
@@ -165,10 +169,18 @@ class TDMPC2(ReplayAgent):
     @torch.no_grad()
     def plan(self, obs: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
         """MPPI in latent space (reference §3): one action in [-1, 1]^A for observation `obs`."""
+        if not deterministic:
+            return self._plan(obs, deterministic)
+        self.eval_generator.manual_seed(self.cfg.seed)
+        self._generator = self.eval_generator
+        try:
+            return self._plan(obs, deterministic)
+        finally:
+            self._generator = self.plan_generator
+
+    def _plan(self, obs: torch.Tensor, deterministic: bool) -> torch.Tensor:
         cfg, m = self.cfg, self.model
         horizon, n, n_pi, n_elites = cfg.horizon, cfg.num_samples, cfg.num_pi_trajs, cfg.num_elites
-        if deterministic:
-            self.plan_generator.manual_seed(cfg.seed)
         m.eval()  # planning runs the Qs without dropout
         with self._autocast():
             z = m.encode(obs.unsqueeze(0))
@@ -199,7 +211,7 @@ class TDMPC2(ReplayAgent):
         if deterministic:
             k = int(score.argmax())
         else:
-            k = int(torch.multinomial(score, 1, generator=self.plan_generator))
+            k = int(torch.multinomial(score, 1, generator=self._generator))
         action = elites[0, k]
         if not deterministic:
             action = action + std[0] * self._randn(self.action_dim)
@@ -329,6 +341,7 @@ class TDMPC2(ReplayAgent):
         tensors.update(pi_t)
         tensors["scale"] = self.scale.value
         tensors["torch_rng"] = torch.get_rng_state()
+        tensors["plan_rng"] = self.plan_generator.get_state()
         meta: dict[str, Any] = {
             "kind": KIND, "config": to_dict(self.config), "obs_dim": self.obs_dim,
             "action_dim": self.action_dim, **self._loop_state(), "optim": opt_meta,
@@ -362,6 +375,8 @@ class TDMPC2(ReplayAgent):
         load_optimizer_state("pi_optim", self.pi_optim, tensors, meta["pi_optim"])
         self.scale.value.copy_(tensors["scale"].to(device))
         torch.set_rng_state(tensors["torch_rng"])
+        if "plan_rng" in tensors:  # checkpoints of the first reference runs predate it
+            self.plan_generator.set_state(tensors["plan_rng"])
         self.rng.bit_generator.state = meta["rng"]
         self._restore_loop(meta)
         if meta.get("buffer"):
