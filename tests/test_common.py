@@ -23,7 +23,7 @@ from hwm_agents.common.config import ConfigError, from_dict, load_config, parse_
 from hwm_agents.common.device import resolve_device, seed_everything
 from hwm_agents.common.evaluation import run_episodes
 from hwm_agents.common.logging import CSVLogger
-from hwm_agents.common.math import TwoHot, soft_ce, symexp, symlog
+from hwm_agents.common.math import RunningScale, TwoHot, soft_ce, symexp, symlog
 
 # --- checkpoints ------------------------------------------------------------------------------
 
@@ -224,6 +224,15 @@ def test_two_hot_round_trip(bins, low, high):
     # beyond the range the target clamps to the last bin
     assert two_hot.encode(torch.tensor([1e12]))[0, -1] == 1.0
     assert soft_ce(torch.log(encoded + 1e-30), encoded).max() < 0.7
+
+
+def test_running_scale_tracks_the_percentile_spread():
+    scale = RunningScale(0.5, "cpu")
+    x = torch.linspace(0.0, 100.0, 101)  # P95 - P5 = 90
+    scale.update(x)
+    assert scale.value.item() == pytest.approx(0.5 * 1.0 + 0.5 * 90.0)
+    scale.update(torch.zeros(10))  # spread 0 counts as 1
+    assert scale.value.item() == pytest.approx(0.5 * 45.5 + 0.5 * 1.0)
 
 
 def test_two_hot_rejects_bad_grid():

@@ -1,4 +1,7 @@
-"""Symlog transforms and two-hot discrete regression, shared by TD-MPC2 and DreamerV3.
+"""Symlog transforms, two-hot discrete regression and a running value scale.
+
+Symlog and two-hot are shared by TD-MPC2 and DreamerV3; the running scale is TD-MPC2's Q scale,
+also used by the MetaWorld gate so its entropy weight means the same at any reward scale.
 
 Both regress rewards and values onto a fixed grid of bins in symlog space: the target x becomes a
 two-hot vector on the two bins around symlog(x), the prediction is symexp of the softmax-weighted
@@ -55,3 +58,17 @@ class TwoHot:
     def decode(self, logits: torch.Tensor) -> torch.Tensor:
         """Logits (..., num_bins) → values (...): symexp of the expected bin under softmax."""
         return symexp(F.softmax(logits.float(), dim=-1) @ self.bins)
+
+
+class RunningScale:
+    """S ← lerp(S, max(P95 − P5, 1), τ) over a batch of values (TD-MPC2: the Q-values at t=0);
+    values are then divided by S."""
+
+    def __init__(self, tau: float, device: torch.device) -> None:
+        self.tau = tau
+        self.value = torch.ones((), device=device)
+        self._q = torch.tensor([0.05, 0.95], device=device)
+
+    def update(self, x: torch.Tensor) -> None:
+        low, high = torch.quantile(x.detach().float().flatten(), self._q)
+        self.value.lerp_((high - low).clamp(min=1.0), self.tau)

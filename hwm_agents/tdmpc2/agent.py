@@ -33,7 +33,7 @@ from hwm_agents.common.checkpoint import (
 from hwm_agents.common.config import from_dict, to_dict
 from hwm_agents.common.device import resolve_device, seed_everything
 from hwm_agents.common.loop import ReplayAgent
-from hwm_agents.common.math import TwoHot, soft_ce
+from hwm_agents.common.math import RunningScale, TwoHot, soft_ce
 from hwm_agents.tdmpc2.config import TDMPC2Config
 from hwm_agents.tdmpc2.world_model import WorldModel
 
@@ -45,19 +45,6 @@ def episode_length_of(env: gym.Env) -> int:
     spec = getattr(env, "spec", None)
     steps = getattr(spec, "max_episode_steps", None) if spec is not None else None
     return int(steps) if steps else 1000
-
-
-class RunningScale:
-    """S ← lerp(S, max(P95 − P5, 1), τ) over the batch's Q-values at t=0; Q is divided by S."""
-
-    def __init__(self, tau: float, device: torch.device) -> None:
-        self.tau = tau
-        self.value = torch.ones((), device=device)
-        self._q = torch.tensor([0.05, 0.95], device=device)
-
-    def update(self, x: torch.Tensor) -> None:
-        low, high = torch.quantile(x.detach().float().flatten(), self._q)
-        self.value.lerp_((high - low).clamp(min=1.0), self.tau)
 
 
 class TDMPC2(ReplayAgent):

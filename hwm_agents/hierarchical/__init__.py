@@ -1,0 +1,36 @@
+"""The MetaWorld skill-transfer layer: fusion of plan and gate, the state-aware gate, plan runner.
+
+    from hwm_agents.hierarchical import PlanRunner, StateGate, GateTrainer, fuse_actions
+    runner = PlanRunner.for_env(plan, env, library_cards())
+    step = runner.update(env.unwrapped.predicates())
+    a_ref = fuse_actions(runner.weight_vector(), gate_p, expert_actions, alpha=0.7)
+
+`fusion` is w̃ = α·w + (1−α)·p and a_ref = Σ_i w̃_i a_i (and a precision-weighted alternative);
+`gate` is p(i|s) = softmax(φ(s)ᵀψ_i), trained to maximize the critic's Q at a_ref; `plan_runner`
+steps a semantic Plan on the env's predicates and replans when a step stalls.
+"""
+
+from hwm_agents.hierarchical.fusion import (
+    ALPHA,
+    fuse_actions,
+    fuse_weights,
+    precision_fusion,
+    reference_action,
+)
+from hwm_agents.hierarchical.gate import ENTROPY_COEF, GateTrainer, StateGate, gate_loss
+from hwm_agents.hierarchical.plan_runner import STALL_STEPS, PlanRunner, ReplanFn
+
+__all__ = [
+    "ALPHA",
+    "ENTROPY_COEF",
+    "STALL_STEPS",
+    "GateTrainer",
+    "PlanRunner",
+    "ReplanFn",
+    "StateGate",
+    "fuse_actions",
+    "fuse_weights",
+    "gate_loss",
+    "precision_fusion",
+    "reference_action",
+]

@@ -1,0 +1,400 @@
+"""The MetaWorld skill-transfer layer: fusion, the state-aware gate, and the plan runner."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+import hwm_envs  # noqa: F401
+from hwm_agents.experts import library_cards
+from hwm_agents.experts.policy import ExpertPolicy
+from hwm_agents.hierarchical import (
+    GateTrainer,
+    PlanRunner,
+    StateGate,
+    fuse_actions,
+    fuse_weights,
+    gate_loss,
+    precision_fusion,
+    reference_action,
+)
+from hwm_agents.semantic import EmbeddingPlanner, Plan, PlanError, PlanStep
+from hwm_agents.semantic.vocabulary import task_names
+
+CARDS = library_cards()
+NAMES = [card.name for card in CARDS]
+DOOR_TARGETS, DOOR_PREDICATES = task_names("door")
+DOOR_PARTS = {"door_handle": "handle_rel"}
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+# --- fusion ------------------------------------------------------------------------------------
+
+
+def test_fused_weights_are_distributions_and_alpha_one_ignores_the_gate() -> None:
+    g = torch.Generator().manual_seed(0)
+    w = torch.softmax(torch.randn(4, generator=g), -1)
+    p = torch.softmax(torch.randn(8, 4, generator=g), -1).requires_grad_()
+    fused = fuse_weights(w, p, 0.7)
+    assert fused.shape == (8, 4)
+    torch.testing.assert_close(fused.sum(-1), torch.ones(8))
+    torch.testing.assert_close(fused, 0.7 * w + 0.3 * p)
+    assert torch.equal(fuse_weights(w, p, 0.0), p)
+    exact = fuse_weights(w, p, 1.0)
+    assert torch.equal(exact, w.expand(8, 4))  # exactly w, whatever p is
+    assert not exact.requires_grad  # and no path back to the gate
+    other = torch.softmax(torch.randn(8, 4, generator=g), -1)
+    assert torch.equal(fuse_weights(w, other, 1.0), exact)
+
+
+def test_fusion_rejects_bad_inputs() -> None:
+    w, p = torch.full((3,), 1 / 3), torch.full((2, 3), 1 / 3)
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        fuse_weights(w, p, 1.5)
+    with pytest.raises(TypeError, match="alpha"):
+        fuse_weights(w, p, True)
+    with pytest.raises(ValueError, match="same experts"):
+        fuse_weights(w, torch.full((2, 4), 0.25))
+    with pytest.raises(ValueError, match="sum to 1"):
+        fuse_weights(torch.tensor([0.5, 0.5, 0.5]), p)
+    with pytest.raises(ValueError, match="negative"):
+        fuse_weights(torch.tensor([1.5, -0.5, 0.0]), p)
+    with pytest.raises(ValueError, match="NaN"):
+        fuse_weights(torch.tensor([math.nan, 0.5, 0.5]), p)
+    with pytest.raises(ValueError, match="experts"):
+        reference_action(w, torch.zeros(2, 4, 5))
+    with pytest.raises(ValueError, match="stds"):
+        precision_fusion(w, torch.zeros(3, 2), torch.zeros(3, 2))
+    with pytest.raises(TypeError, match="float"):
+        fuse_weights(torch.tensor([1, 0, 0]), p)
+
+
+def test_reference_action_is_the_weighted_sum_of_expert_actions() -> None:
+    w = torch.tensor([[0.2, 0.3, 0.5], [1.0, 0.0, 0.0]])
+    actions = torch.tensor([[[1.0, 0.0], [0.0, 1.0], [-1.0, 2.0]],
+                            [[0.5, 0.5], [9.0, 9.0], [9.0, 9.0]]])
+    expected = torch.tensor([[0.2 - 0.5, 0.3 + 1.0], [0.5, 0.5]])
+    torch.testing.assert_close(reference_action(w, actions), expected)
+    # One weight row mixes a whole batch; the numpy path agrees and returns float32.
+    shared = reference_action(w[0], actions)
+    torch.testing.assert_close(shared[0], expected[0])
+    a_ref = fuse_actions(np.array([0.2, 0.3, 0.5]), np.array([0.2, 0.3, 0.5]),
+                         actions[0].numpy(), alpha=0.7)
+    assert a_ref.dtype == np.float32
+    np.testing.assert_allclose(a_ref, expected[0].numpy(), rtol=1e-6)
+
+
+def test_precision_fusion_matches_the_hand_computation() -> None:
+    w = torch.tensor([0.25, 0.75])
+    means = torch.tensor([[0.0, 2.0], [1.0, -2.0]])  # (N=2, A=2)
+    stds = torch.tensor([[1.0, 0.5], [0.5, 0.5]])
+    mean, std = precision_fusion(w, means, stds)
+    # dim 0: precision 0.25/1 + 0.75/0.25 = 3.25, mean (0.25·0 + 3·1)/3.25
+    # dim 1: precision 0.25/0.25 + 0.75/0.25 = 4, mean (1·2 + 3·(−2))/4 = −1
+    torch.testing.assert_close(mean, torch.tensor([3.0 / 3.25, -1.0]))
+    torch.testing.assert_close(std, torch.tensor([3.25 ** -0.5, 0.5]))
+    # Equal weights and equal stds: the plain mean, with that std.
+    means = torch.randn(5, 3, 4)
+    mean, std = precision_fusion(torch.full((3,), 1 / 3), means, torch.full((5, 3, 4), 0.3))
+    torch.testing.assert_close(mean, means.mean(-2))
+    torch.testing.assert_close(std, torch.full((5, 4), 0.3))
+
+
+# --- the gate ----------------------------------------------------------------------------------
+
+ACTIONS = torch.tensor([[0.8, -0.5, 0.2], [-0.6, 0.4, 0.9]])  # expert 1, expert 2 (A = 3)
+
+
+def better_expert(x: torch.Tensor) -> torch.Tensor:
+    """Expert 1 (index 0) is right where x[0] > 0, expert 2 elsewhere."""
+    return (x[:, 0] <= 0).long()
+
+
+def q_two_experts(x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+    """Q(x, a) = −‖a − target(x)‖², target(x) the better expert's action."""
+    return -(a - ACTIONS[better_expert(x)]).square().sum(-1)
+
+
+def train_gate(entropy_coef: float, steps: int = 300, seed: int = 0) -> StateGate:
+    torch.manual_seed(seed)
+    gate = StateGate(2, 2, hidden=(32, 32), embed_dim=8)
+    trainer = GateTrainer(gate, alpha=0.7, entropy_coef=entropy_coef)
+    w = torch.tensor([0.5, 0.5])
+    for _ in range(steps):
+        x = torch.randn(128, 2)
+        trainer.step(x, w, ACTIONS.expand(128, 2, 3), q_two_experts)
+    return gate
+
+
+def test_gate_shapes_and_validation() -> None:
+    gate = StateGate(5, 4, hidden=(16,), embed_dim=6, activation="elu")
+    p = gate(torch.randn(7, 5))
+    assert p.shape == (7, 4)
+    torch.testing.assert_close(p.sum(-1), torch.ones(7))
+    assert gate(torch.randn(5)).shape == (4,)
+    # ψ starts small, so an untrained gate is close to uniform.
+    with torch.no_grad():
+        assert float((StateGate(5, 4)(torch.randn(32, 5)) - 0.25).abs().max()) < 0.05
+    with pytest.raises(ValueError, match=r"\(batch, 5\)"):
+        gate(torch.randn(7, 6))
+    with pytest.raises(ValueError, match="activation"):
+        StateGate(5, 4, activation="gelu")
+    with pytest.raises(ValueError, match="hidden width"):
+        StateGate(5, 4, hidden=(0,))
+    x, w, a = torch.randn(3, 5), torch.full((4,), 0.25), torch.randn(3, 4, 2)
+    with pytest.raises(ValueError, match=r"shape \(B,\)"):
+        gate_loss(gate, x, w, a, lambda x, a: a)
+    with pytest.raises(ValueError, match="expert_actions"):
+        gate_loss(gate, x, w, torch.randn(3, 2, 2), lambda x, a: a.sum(-1))
+    with pytest.raises(ValueError, match="entropy_coef"):
+        gate_loss(gate, x, w, a, lambda x, a: a.sum(-1), entropy_coef=-1.0)
+
+
+def test_gate_receives_gradients_through_the_fusion_only() -> None:
+    torch.manual_seed(0)
+    gate = StateGate(2, 2, hidden=(16,), embed_dim=4)
+    critic = nn.Linear(2 + 3, 1)
+    before = [p.detach().clone() for p in critic.parameters()]
+
+    def q_fn(x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        return critic(torch.cat([x, a], -1)).squeeze(-1)
+
+    x = torch.randn(16, 2)
+    loss, _ = gate_loss(gate, x, torch.tensor([0.5, 0.5]), ACTIONS.expand(16, 2, 3), q_fn,
+                        alpha=0.7, entropy_coef=0.0)
+    loss.backward(inputs=list(gate.parameters()))
+    for name, param in gate.named_parameters():
+        assert param.grad is not None and torch.isfinite(param.grad).all(), name
+    assert float(gate.psi.grad.abs().sum()) > 0
+    assert float(gate.phi[0][0].weight.grad.abs().sum()) > 0
+    # The trainer steps the gate and leaves the critic alone: no update, no stale .grad.
+    trainer = GateTrainer(gate)
+    psi = gate.psi.detach().clone()
+    info = trainer.step(x, torch.tensor([0.5, 0.5]), ACTIONS.expand(16, 2, 3), q_fn)
+    assert set(info) >= {"loss", "q", "entropy", "p_max", "grad_norm", "q_scale"}
+    assert not torch.equal(gate.psi, psi)
+    for param, old in zip(critic.parameters(), before, strict=True):
+        assert param.grad is None and torch.equal(param, old)
+    # With α = 1 the Q term cannot reach the gate at all.
+    gate.zero_grad()
+    loss, _ = gate_loss(gate, x, torch.tensor([0.5, 0.5]), ACTIONS.expand(16, 2, 3), q_fn,
+                        alpha=1.0, entropy_coef=0.0)
+    loss.backward(inputs=list(gate.parameters()))
+    assert all(p.grad is None or not p.grad.any() for p in gate.parameters())
+
+
+def test_gate_learns_the_better_expert_per_state() -> None:
+    gate = train_gate(entropy_coef=1e-3)
+    x = torch.randn(2000, 2, generator=torch.Generator().manual_seed(123))  # held-out states
+    with torch.no_grad():
+        p = gate(x)
+    p_better = p.gather(1, better_expert(x)[:, None]).squeeze(1)
+    assert float(p_better.mean()) > 0.9
+    clear = x[:, 0].abs() > 0.25  # away from the boundary, where the better expert is clear
+    assert float((p_better[clear] > 0.8).float().mean()) > 0.95
+    # With a uniform plan and α = 0.7 the fused action moves toward the better expert.
+    w = torch.tensor([0.5, 0.5])
+    target = ACTIONS[better_expert(x)]
+    uniform = reference_action(w, ACTIONS).expand_as(target)
+    fused = reference_action(fuse_weights(w, p, 0.7), ACTIONS.expand(len(x), 2, 3))
+    gap_uniform = (uniform - target).norm(dim=-1)
+    gap_fused = (fused - target).norm(dim=-1)
+    assert float((gap_fused[clear] < gap_uniform[clear]).float().mean()) > 0.95
+    assert float(q_two_experts(x, fused).mean()) > float(q_two_experts(x, uniform).mean()) + 0.2
+
+
+def test_entropy_bonus_keeps_the_gate_soft() -> None:
+    x = torch.randn(512, 2, generator=torch.Generator().manual_seed(7))
+    entropies = []
+    for coef in (0.0, 0.3, 3.0):
+        with torch.no_grad():  # (the trainer's step still trains inside no_grad)
+            p = train_gate(entropy_coef=coef, steps=150)(x)
+        entropies.append(float(-(p * p.log()).sum(-1).mean()))
+    assert entropies[0] < entropies[1] < entropies[2]
+    assert entropies[2] > 0.95 * math.log(2)  # a strong bonus keeps it near uniform
+
+
+def test_gate_trainer_state_round_trips() -> None:
+    gate = StateGate(2, 2, hidden=(8,), embed_dim=4)
+    trainer = GateTrainer(gate, lr=1e-3)
+    for _ in range(3):
+        trainer.step(np.random.default_rng(0).normal(size=(8, 2)), np.array([0.5, 0.5]),
+                     ACTIONS.expand(8, 2, 3).numpy(), lambda x, a: 100.0 * x[:, 0] - a.sum(-1))
+    state = trainer.state_dict()
+    assert state["q_scale"] > 1.0  # Q spreads over more than 1, so the running scale moved
+    fresh = GateTrainer(gate, lr=1e-3)
+    fresh.load_state_dict(state)
+    assert fresh.state_dict()["q_scale"] == pytest.approx(state["q_scale"])
+    assert fresh.optimizer.state_dict()["state"][0]["step"] == 3
+    with pytest.raises(ValueError, match="keys"):
+        fresh.load_state_dict({"optimizer": state["optimizer"]})
+    with pytest.raises(ValueError, match="scale_tau"):
+        GateTrainer(gate, scale_tau=None).load_state_dict(state)
+    with pytest.raises(ValueError, match="lr"):
+        GateTrainer(gate, lr=0.0)
+
+
+# --- the plan runner ---------------------------------------------------------------------------
+
+
+def one_hot(name: str) -> dict[str, float]:
+    return {n: float(n == name) for n in NAMES}
+
+
+def door_plan(first: str = "walk") -> Plan:
+    steps = (
+        PlanStep(one_hot(first), "near_handle", {}, "walk to the door"),
+        PlanStep(one_hot("reach"), "handle_turned", {"goal_rel": "door_handle"}, "press it"),
+        PlanStep(one_hot("walk"), "passed_door", {}, "walk through"),
+    )
+    return Plan("walk to the door, press it, walk through", one_hot("walk"), steps, "test")
+
+
+def predicates(*true: str) -> dict[str, bool]:
+    return {name: name in true for name in DOOR_PREDICATES}
+
+
+def runner_for(plan: Plan, **kwargs) -> PlanRunner:
+    return PlanRunner(plan, CARDS, DOOR_PREDICATES, DOOR_PARTS, targets=DOOR_TARGETS, **kwargs)
+
+
+def test_plan_runner_advances_on_predicates_to_the_end() -> None:
+    runner = runner_for(door_plan())
+    assert runner.update(predicates()) is runner.plan.steps[0]
+    assert runner.step.expert == "walk" and runner.binding == {}
+    runner.update(predicates("near_handle"))
+    assert runner.index == 1 and runner.steps_in_step == 1
+    assert runner.binding == {"goal_rel": "handle_rel"}  # the env part that feeds the slot
+    np.testing.assert_array_equal(runner.weight_vector(), [float(n == "reach") for n in NAMES])
+    assert runner.weights == one_hot("reach")
+    runner.update(predicates("near_handle", "handle_turned", "passed_door"))  # two at once
+    assert runner.index == 2 and runner.done
+    for _ in range(500):  # the last step stays current and nothing stalls any more
+        runner.update(predicates())
+    assert runner.index == 2 and runner.stalls == 0
+    assert runner.log == {"plan_step": 2, "plan_steps": 3, "plan_expert": "walk",
+                          "steps_in_step": 0, "plan_done": True, "advances": 2, "stalls": 0,
+                          "replans": 0, "stalls_kept": 0}
+    runner.reset()
+    assert runner.index == 0 and not runner.done and runner.advances == 0
+
+
+def test_stalled_step_asks_for_a_new_plan() -> None:
+    calls = []
+
+    def replan(plan: Plan, index: int, preds: dict[str, bool]) -> Plan:
+        calls.append((plan.steps[0].expert, index, preds["near_handle"]))
+        return door_plan(first="run")
+
+    runner = runner_for(door_plan(), replan=replan, stall_steps=5)
+    for _ in range(4):
+        runner.update(predicates())
+    assert calls == [] and runner.steps_in_step == 4
+    runner.update(predicates())
+    assert calls == [("walk", 0, False)]
+    assert runner.replans == 1 and runner.stalls == 1 and runner.index == 0
+    assert runner.step.expert == "run" and runner.steps_in_step == 0
+    # A new plan starts from its first step whose predicate does not hold yet.
+    for _ in range(4):
+        runner.update(predicates("near_handle", "handle_turned"))
+    assert runner.index == 2 and len(calls) == 1
+    for _ in range(5):
+        runner.update(predicates("near_handle", "handle_turned"))
+    assert calls[-1] == ("run", 2, True) and runner.replans == 2
+    assert runner.index == 2 and runner.advances == 4  # 0 → 2 twice
+
+
+def test_stall_without_replan_keeps_the_step() -> None:
+    runner = runner_for(door_plan(), stall_steps=3)
+    for _ in range(7):
+        runner.update(predicates())
+    assert runner.index == 0 and runner.stalls == 2 and runner.stalls_kept == 2
+    assert runner.replans == 0 and runner.steps_in_step == 1
+    declining = runner_for(door_plan(), stall_steps=3, replan=lambda *args: None)
+    for _ in range(3):
+        declining.update(predicates())
+    assert declining.stalls_kept == 1 and declining.replans == 0 and declining.index == 0
+
+
+def test_step_without_predicate_lasts_and_never_stalls() -> None:
+    plan = Plan("walk", one_hot("walk"), (PlanStep(one_hot("walk")),), "test")
+    runner = runner_for(plan, stall_steps=2, replan=lambda *args: pytest.fail("replanned"))
+    for _ in range(10):
+        runner.update(predicates("near_handle", "passed_door"))
+    assert runner.index == 0 and not runner.done and runner.stalls == 0
+
+
+def test_plan_runner_rejects_bad_plans_and_inputs() -> None:
+    bad_predicate = Plan("x", one_hot("walk"), (PlanStep(one_hot("walk"), "goal_reached"),), "t")
+    with pytest.raises(PlanError, match="unknown predicate 'goal_reached'"):
+        runner_for(bad_predicate)
+    runner = runner_for(door_plan())
+    with pytest.raises(PlanError, match="unknown predicate"):
+        runner.reset(bad_predicate)
+    assert runner.plan == door_plan()  # a refused plan changes nothing
+    doorway = Plan("x", one_hot("reach"),
+                   (PlanStep(one_hot("reach"), "near_handle", {"goal_rel": "doorway"}),), "t")
+    with pytest.raises(PlanError, match="observation part"):
+        runner_for(doorway)
+    with pytest.raises(KeyError, match="near_handle"):
+        runner.update({"upright": True})
+    with pytest.raises(TypeError, match="bool"):
+        runner.update({**predicates(), "near_handle": 1})
+    with pytest.raises(ValueError, match="stall_steps"):
+        runner_for(door_plan(), stall_steps=0)
+    with pytest.raises(TypeError, match="callable"):
+        runner_for(door_plan(), replan="again")
+    replanning = runner_for(door_plan(), stall_steps=1, replan=lambda *args: bad_predicate)
+    with pytest.raises(PlanError, match="unknown predicate"):
+        replanning.update(predicates())
+
+
+def test_embedding_plan_runs_on_the_door_env() -> None:
+    env = gym.make("HWM-Door-v0")
+    obs, _ = env.reset(seed=0)
+    base = env.unwrapped
+    plan = EmbeddingPlanner().plan("open the door and walk through it", CARDS,
+                                   targets=base.targets(), predicates=base.predicates())
+    runner = PlanRunner.for_env(plan, env, CARDS)
+    assert runner.update(base.predicates()) is plan.steps[0]  # the real env's predicates
+    ends = [step.until for step in plan.steps]
+    assert ends[-1] == "passed_door" and all(ends)
+    seen, true = [runner.index], set()
+    for end in ends:
+        true.add(end)
+        for _ in range(3):
+            runner.update(predicates(*true))
+        seen.append(runner.index)
+    assert seen == [*range(len(plan.steps)), len(plan.steps) - 1] and runner.done
+    # A bound step feeds the reach expert's goal slot from the door's handle part.
+    bound = [i for i, step in enumerate(plan.steps) if step.binding]
+    assert bound and plan.steps[bound[0]].binding == {"goal_rel": "door_handle"}
+    runner.reset()
+    for i in range(bound[0]):
+        runner.update(predicates(*ends[: i + 1]))
+    assert runner.index == bound[0] and runner.binding == {"goal_rel": "handle_rel"}
+    layout = base.obs_layout
+    sizes = {"proprio": layout["proprio"].stop, "goal_rel": 3}
+    rng = torch.Generator().manual_seed(0)
+    reach = ExpertPolicy("reach", ("proprio", "goal_rel"), sizes,
+                         [(torch.randn(8, sizes["proprio"] + 3, generator=rng), torch.zeros(8)),
+                          (torch.randn(19, 8, generator=rng), torch.zeros(19))],
+                         torch.zeros(19), torch.zeros(sizes["proprio"] + 3),
+                         torch.ones(sizes["proprio"] + 3))
+    parts = {"proprio": obs[layout["proprio"]],
+             **{slot: obs[layout[part]] for slot, part in runner.binding.items()}}
+    action = reach.act(parts)
+    assert action.shape == (19,) and np.all(np.abs(action) <= 1)
+    env.close()
