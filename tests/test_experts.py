@@ -176,3 +176,20 @@ def test_evaluation_is_recorded_in_the_card_and_manifest(library):
     record_evaluation([row], root=library)
     expert = load_expert("stand", root=library)  # the manifest was rewritten: still verified
     assert expert.meta["evaluation"]["rows"][0]["env_id"] == "HWM-Stand-v0"
+
+
+def test_reach_training_goals_cover_the_door_handle():
+    from hwm_agents.experts.shaping import HANDLE_GOAL_HIGH, HANDLE_GOAL_LOW, MixedGoals
+
+    door = gym.make("HWM-Door-v0")
+    door.reset(seed=0)
+    handle = door.unwrapped.targets()["door_handle"]  # world frame; the robot starts at x=y=0
+    assert np.all(handle >= HANDLE_GOAL_LOW) and np.all(handle <= HANDLE_GOAL_HIGH)
+    env = MixedGoals(gym.make("HWM-Reach-v0"), fraction=1.0)
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        goal = env.unwrapped.targets()["goal"]
+        assert np.all(goal >= HANDLE_GOAL_LOW) and np.all(goal <= HANDLE_GOAL_HIGH)
+        layout = env.unwrapped.obs_layout
+        np.testing.assert_allclose(obs, env.unwrapped.current_observation())
+        assert np.abs(obs[layout["goal_rel"]]).max() < 1.0  # the observation shows the new goal

@@ -19,10 +19,11 @@ _NAMES = [name for name, _ in PROPRIO_PARTS]
 _JOINTS_START = sum(size for _, size in PROPRIO_PARTS[: _NAMES.index("joint_pos")])
 _JOINTS_SIZE = dict(PROPRIO_PARTS)["joint_pos"]
 
-# The door handle relative to the robot's start, in world coordinates (door at x=0.8, handle at
-# 1.05 m; the range covers where a walking robot meets it), for the reach expert's goals.
-HANDLE_GOAL_LOW = (0.45, -0.45, 0.95)
-HANDLE_GOAL_HIGH = (0.85, 0.05, 1.3)
+# Where the door handle sits relative to the robot, for the reach expert's goals: HWM-Door puts
+# it at (0.73, 0.30, 1.05) from the robot's start, on the left hand's side; the box covers the
+# robot having walked up to 0.4 m closer and drifted ±0.25 m sideways, and handle heights to 1.3 m.
+HANDLE_GOAL_LOW = (0.3, 0.05, 0.95)
+HANDLE_GOAL_HIGH = (0.85, 0.55, 1.3)
 
 
 class ScaledActions(gym.ActionWrapper):
