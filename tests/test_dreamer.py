@@ -18,7 +18,6 @@ from hwm_agents.common.math import TwoHot, symexp, symlog
 from hwm_agents.dreamer import PRESETS, DreamerConfig, DreamerV3
 from hwm_agents.dreamer.losses import ReturnNormalizer, categorical_kl, kl_losses, lambda_return
 from hwm_agents.dreamer.networks import RSSM, WorldModel
-from hwm_agents.dreamer.replay import sample_sequences
 
 torch.set_num_threads(1)
 
@@ -131,7 +130,7 @@ def test_sequences_pad_past_episode_end() -> None:
             terminal = episode == 0 and k == length - 1
             buffer.add(np.array([k]), float(k), terminal, np.array([100.0 * episode + k + 1]))
         buffer.end_episode()
-    batch = sample_sequences(buffer, 256, 6, np.random.default_rng(0))
+    batch = buffer.sample_sequences(256, 6, np.random.default_rng(0))
     assert batch.obs.shape == (6, 256, 1) and batch.prev_action.shape == (6, 256, 1)
     for b in range(256):
         valid = batch.mask[:, b].astype(bool)

@@ -28,6 +28,24 @@ class Batch:
     extras: Mapping[str, np.ndarray]
 
 
+@dataclass(frozen=True)
+class SequenceBatch:
+    """Fixed-length sequences, time-major (T, B, ·), padded past their episode's end.
+
+    Step k holds the observation o_k, the action a_{k−1} that led to it, the reward r_{k−1} of
+    that transition and whether o_k is terminal; `mask` marks steps inside the sequence's episode
+    and `has_prev` the steps whose incoming transition is stored (step 0 of a window that starts
+    mid-episode has one; the first step of an episode does not). Step 0's `prev_action` is zero.
+    """
+
+    obs: np.ndarray
+    prev_action: np.ndarray
+    reward: np.ndarray
+    terminal: np.ndarray
+    mask: np.ndarray
+    has_prev: np.ndarray
+
+
 class EpisodeReplayBuffer:
     """Ring buffer of `capacity` rows; see the module docstring for the row layout.
 
@@ -136,6 +154,35 @@ class EpisodeReplayBuffer:
             terminated=self.terminated[steps],
             extras={name: array[steps] for name, array in self.extras.items()},
         )
+
+    def sample_sequences(self, batch_size: int, length: int, rng: np.random.Generator
+                         ) -> SequenceBatch:
+        """`batch_size` windows of `length` steps starting at uniform rows, padded (and masked)
+        past their episode's end — for sequence models (DreamerV3), which must also replay
+        episodes shorter than the window: a humanoid that falls within 64 steps."""
+        if self.size < 2 or self.transitions == 0:
+            raise ValueError("the buffer holds no transition yet")
+        if batch_size < 1 or length < 1:
+            raise ValueError(f"need batch_size >= 1 and length >= 1, got {batch_size}, {length}")
+        size, capacity, full = self.size, self.capacity, self.size == self.capacity
+        starts = rng.integers(0, size, batch_size)
+        steps = np.arange(length)[:, None]
+        rows = (starts[None, :] + steps) % capacity  # (T, B)
+        prev = (rows - 1) % capacity
+        episode, index = self.episode, self.index
+        written = np.ones_like(rows, bool) if full else rows < size
+        mask = written & (episode[rows] == episode[starts]) & (index[rows] == index[starts] + steps)
+        mask = np.logical_and.accumulate(mask, axis=0)
+        prev_written = np.ones_like(prev, bool) if full else prev < size
+        has_prev = mask & prev_written & (episode[prev] == episode[rows]) & (
+            index[prev] + 1 == index[rows])
+        obs = np.where(mask[..., None], self.obs[rows], 0.0).astype(np.float32)
+        prev_action = np.where(has_prev[..., None] & (steps[..., None] > 0), self.actions[prev],
+                               0.0).astype(np.float32)  # step 0 starts from a zero action
+        reward = np.where(has_prev, self.rewards[prev], 0.0).astype(np.float32)
+        terminal = np.where(has_prev, self.terminated[prev], 0.0).astype(np.float32)
+        return SequenceBatch(obs, prev_action, reward, terminal, mask.astype(np.float32),
+                             has_prev.astype(np.float32))
 
     # --- checkpointing --------------------------------------------------------------------------
     def state(self) -> tuple[dict[str, np.ndarray], dict[str, int | bool]]:

@@ -18,7 +18,8 @@ What "lite" drops or changes, relative to V1:
   `small`) instead of all B·T = 1024: the rollout and its backward pass are most of the cost.
 - One env, no parallel env processes; no image paths; no bf16 by default (optional autocast).
 - Replay sequences start from the learned initial state with a zero action (NM512), not from
-  V1's carried-over latent, and are padded past an episode's end (`replay.py`).
+  V1's carried-over latent, and are padded past an episode's end
+  (`EpisodeReplayBuffer.sample_sequences`).
 - `tiny` trains with larger learning rates than V1 (it is a smoke-test size).
 Evaluation with `deterministic=True` takes the posterior's mode and the action mean (V1 samples
 the latent in evaluation too); `deterministic=False` samples both.
@@ -41,7 +42,7 @@ from hwm_agents.common.agent import (
     check_box_env,
     read_agent_checkpoint,
 )
-from hwm_agents.common.buffer import EpisodeReplayBuffer
+from hwm_agents.common.buffer import EpisodeReplayBuffer, SequenceBatch
 from hwm_agents.common.checkpoint import (
     load_optimizer_state,
     optimizer_state,
@@ -54,7 +55,6 @@ from hwm_agents.common.math import TwoHot, soft_ce, symlog
 from hwm_agents.dreamer.config import DreamerConfig
 from hwm_agents.dreamer.losses import ReturnNormalizer, kl_losses, lambda_return
 from hwm_agents.dreamer.networks import Actor, Head, WorldModel, feature, normal_entropy
-from hwm_agents.dreamer.replay import SequenceBatch, sample_sequences
 
 RUNTIME_KEYS = ("device", "bf16", "threads")  # may change between save and load
 KIND = "dreamerv3"
@@ -238,7 +238,7 @@ class DreamerV3(ReplayAgent):
     def update(self) -> dict[str, float]:
         """One world-model step, then one actor and one critic step on imagined rollouts."""
         cfg = self.cfg
-        data = self._tensors(sample_sequences(self.buffer, cfg.batch_size, cfg.seq_len,
+        data = self._tensors(self.buffer.sample_sequences(cfg.batch_size, cfg.seq_len,
                                               self.rng))
         with self._autocast():
             wm_loss, h, z, wm_terms = self._world_model_loss(data)
