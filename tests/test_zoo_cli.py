@@ -53,6 +53,17 @@ def test_train_job_errors_are_clear(tmp_path, capsys):
         main(["train", "nosuchagent", "Pendulum-v1", "--steps", "10", "--out", out])
 
 
+def test_a_job_folder_in_use_is_refused(tmp_path, capsys):
+    from hwm_agents.common.checkpoint import run_lock
+
+    out = tmp_path / "busy"
+    with run_lock(out):
+        assert main(["train", "tdmpc2", "Pendulum-v1", "--steps", "10", "--out", str(out)]) == 2
+        assert "in use by another running job" in capsys.readouterr().err
+        assert main(["train-expert", "stand", "--run-dir", str(out), "--steps", "10"]) == 2
+    assert not (out / "checkpoint.json").exists()
+
+
 def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
     """A tiny run: checkpoint, curve, resume, publish into a private library copy."""
     root = tmp_path / "experts"

@@ -121,6 +121,7 @@ def _add_train_expert(sub: argparse._SubParsersAction) -> None:
 
 
 def _train_expert(args: argparse.Namespace) -> int:
+    from hwm_agents.common.checkpoint import RunLockedError
     from hwm_agents.common.config import ConfigError
     from hwm_agents.experts.train import recipe_path, train_expert
 
@@ -135,7 +136,7 @@ def _train_expert(args: argparse.Namespace) -> int:
                            run_dir=args.run_dir, config=args.config,
                            overrides=tuple(args.overrides), publish=not args.no_publish,
                            log=lambda row: print(row, flush=True))
-    except (ConfigError, FileExistsError, FileNotFoundError, ValueError) as err:
+    except (ConfigError, FileExistsError, FileNotFoundError, ValueError, RunLockedError) as err:
         print(f"hwm-zoo train-expert: error: {err}", file=sys.stderr)
         return 2
     print(f"run folder: {run}")
@@ -213,7 +214,7 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
 def _train(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
-    from hwm_agents.common.checkpoint import CheckpointError
+    from hwm_agents.common.checkpoint import CheckpointError, RunLockedError
     from hwm_agents.common.config import ConfigError
     from hwm_zoo.train import run_job
 
@@ -223,7 +224,7 @@ def _train(args: argparse.Namespace) -> int:
                 seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                 checkpoint_every=args.checkpoint_every, progress=args.progress,
                 log=lambda row: print(row, flush=True))
-    except (ConfigError, CheckpointError, ValueError, TypeError, KeyError,
+    except (ConfigError, CheckpointError, ValueError, TypeError, KeyError, RunLockedError,
             gym.error.Error) as err:
         print(f"hwm-zoo train: error: {err}", file=sys.stderr)
         return 2

@@ -21,7 +21,7 @@ import gymnasium as gym
 
 import hwm_envs  # noqa: F401
 from hwm_agents.common.agent import Agent
-from hwm_agents.common.checkpoint import atomic_write_text, checkpoint_exists
+from hwm_agents.common.checkpoint import atomic_write_text, checkpoint_exists, run_lock
 from hwm_agents.common.config import parse_overrides, to_dict
 from hwm_agents.common.logging import CSVLogger
 from hwm_agents.common.provenance import provenance
@@ -30,14 +30,26 @@ from hwm_agents.registry import agent_class
 EVAL_SEED = 1_000_000  # evaluation episodes never reuse training seeds
 
 
-def run_job(agent_name: str, env_id: str, steps: int, out: str | Path, *,
-            overrides: dict[str, Any] | list[str] | None = None, seed: int = 0,
-            eval_every: int = 5000, eval_episodes: int = 5, checkpoint_every: int = 5000,
-            progress: bool = False, log: Any = print) -> dict[str, Any]:
-    """Train, evaluate and checkpoint; returns the result record (also in result.json)."""
-    if steps < 1 or eval_every < 1 or eval_episodes < 1 or checkpoint_every < 1:
+def run_job(agent_name: str, env_id: str, steps: int, out: str | Path, **options: Any
+            ) -> dict[str, Any]:
+    """Train, evaluate and checkpoint; returns the result record (also in result.json).
+
+    Options: overrides, seed, eval_every, eval_episodes, checkpoint_every, progress, log (see
+    `_run_job`). The job folder is locked while the job runs: a second process on the same
+    folder is refused instead of interleaving checkpoints.
+    """
+    budgets = [steps] + [options.get(k, 1) for k in ("eval_every", "eval_episodes",
+                                                     "checkpoint_every")]
+    if any(not isinstance(b, int) or b < 1 for b in budgets):
         raise ValueError("steps, eval_every, eval_episodes and checkpoint_every must be >= 1")
-    out = Path(out)
+    with run_lock(out):
+        return _run_job(agent_name, env_id, steps, Path(out), **options)
+
+
+def _run_job(agent_name: str, env_id: str, steps: int, out: Path, *,
+             overrides: dict[str, Any] | list[str] | None = None, seed: int = 0,
+             eval_every: int = 5000, eval_episodes: int = 5, checkpoint_every: int = 5000,
+             progress: bool = False, log: Any = print) -> dict[str, Any]:
     result_path = out / "result.json"
     if result_path.is_file():
         record = json.loads(result_path.read_text())

@@ -9,11 +9,12 @@ mid-save leaves the previous checkpoint loadable.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,28 @@ FORMAT = "hwm-checkpoint/1"
 
 class CheckpointError(ValueError):
     """A checkpoint that is missing, malformed or does not match its recorded digest."""
+
+
+class RunLockedError(RuntimeError):
+    """Another process holds the run folder: two writers would corrupt its checkpoints."""
+
+
+@contextlib.contextmanager
+def run_lock(folder: str | os.PathLike[str]) -> Iterator[None]:
+    """Hold an exclusive lock on `folder` (its `.lock` file) while a job writes there."""
+    import fcntl
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / ".lock", "w") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunLockedError(f"{folder} is in use by another running job") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def sha256_file(path: str | os.PathLike[str]) -> str:

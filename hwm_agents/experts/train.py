@@ -30,6 +30,7 @@ from hwm_agents.common.checkpoint import (
     load_checkpoint,
     load_optimizer_state,
     optimizer_state,
+    run_lock,
     save_checkpoint,
 )
 from hwm_agents.common.config import load_config, to_dict
@@ -176,18 +177,26 @@ def _restore(model: Any, venv: Any, tensors: dict, meta: dict) -> None:
     model.num_timesteps = int(meta["num_timesteps"])
 
 
-def train_expert(name: str, *, steps: int | None = None, resume: bool = False,
-                 run_dir: str | Path | None = None, config: str | Path | None = None,
-                 overrides: tuple[str, ...] = (), publish: bool = True,
-                 log: Any = print) -> Path:
-    """Train (or resume) expert `name`; returns the run folder. See the module docstring."""
+def train_expert(name: str, *, run_dir: str | Path | None = None, **options: Any) -> Path:
+    """Train (or resume) expert `name`; returns the run folder. See the module docstring.
+
+    Options: steps, resume, config, overrides, publish, log. The run folder is locked while
+    training: a second trainer on the same folder is refused.
+    """
+    run = Path(run_dir) if run_dir is not None else Path("runs") / "experts" / name
+    with run_lock(run):
+        return _train_expert(name, run, **options)
+
+
+def _train_expert(name: str, run: Path, *, steps: int | None = None, resume: bool = False,
+                  config: str | Path | None = None, overrides: tuple[str, ...] = (),
+                  publish: bool = True, log: Any = print) -> Path:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor, VecNormalize
 
     config = Path(config) if config is not None else recipe_path(name)
     recipe = load_config(ExpertRecipe, config, overrides,
                          **({"steps": steps} if steps is not None else {}))
-    run = Path(run_dir) if run_dir is not None else Path("runs") / "experts" / name
     state_path = run / "train_state"
     if checkpoint_exists(state_path) and not resume:
         raise FileExistsError(f"{run} already holds a run; pass --resume to continue it or "
