@@ -6,8 +6,9 @@
 set -u
 cd "$(dirname "$0")/.."
 export MUJOCO_GL=egl OMP_NUM_THREADS=1
-ZOO=.venv/bin/hwm-zoo
-mkdir -p runs/lanes
+ZOO=${HWM_ZOO:-.venv/bin/hwm-zoo}  # HWM_ZOO=echo shows the commands without running them
+LANES=${HWM_LANES:-runs/lanes}
+mkdir -p "$LANES"
 
 expert() {  # train (or resume) one expert to its recipe's budget
   if [ -f "runs/experts/$1/train_state.json" ]; then "$ZOO" train-expert "$1" --resume
@@ -29,7 +30,7 @@ lane_agents() {
 }
 
 nohup bash -c "$(declare -f expert lane_experts); ZOO=$ZOO; lane_experts" \
-  >> runs/lanes/experts.log 2>&1 &
+  >> "$LANES/experts.log" 2>&1 &
 nohup bash -c "$(declare -f agent lane_agents); ZOO=$ZOO; lane_agents" \
-  >> runs/lanes/agents.log 2>&1 &
-echo "started: tail -f runs/lanes/experts.log runs/lanes/agents.log"
+  >> "$LANES/agents.log" 2>&1 &
+echo "started: tail -f $LANES/experts.log $LANES/agents.log"
