@@ -289,3 +289,14 @@ def test_csv_logger_appends_with_a_fixed_header(tmp_path):
     assert (tmp_path / "log.csv").read_text().splitlines() == ["step,return", "1,0.5", "2,1.5"]
     with pytest.raises(ValueError, match="not in its header"):
         logger.log({"step": 3, "other": 1})
+
+
+def test_agents_import_lazily_from_the_package():
+    import subprocess
+    import sys
+
+    code = ("import sys, hwm_agents; assert 'torch' not in sys.modules; "
+            "from hwm_agents import TDMPC2, DreamerV3, SB3PPO, SB3SAC; print(TDMPC2.KIND)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "tdmpc2"
