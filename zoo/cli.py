@@ -170,12 +170,11 @@ def _experts(args: argparse.Namespace) -> int:
         print("hwm-zoo experts: error: --episodes must be >= 1", file=sys.stderr)
         return 2
     try:
-        rows = evaluate_library(args.names or None, args.episodes, video_dir=args.video)
+        rows = evaluate_library(args.names or None, args.episodes, video_dir=args.video,
+                                own_task_only=args.own_task_only)
     except (KeyError, CheckpointError, ValueError) as err:
         print(f"hwm-zoo experts: error: {err}", file=sys.stderr)
         return 2
-    if args.own_task_only:
-        rows = [r for r in rows if r["own_task"]]
     if not rows:
         print("no expert has trained weights yet; train one with `hwm-zoo train-expert NAME`")
         return 1

@@ -48,9 +48,10 @@ def bound_policy(expert: ExpertPolicy, env: gym.Env, target_slot: str | None
 
 def evaluate_library(names: Sequence[str] | None = None, episodes: int = 10,
                      tasks: Sequence[str] | None = None, seed: int = EVAL_SEED,
-                     video_dir: str | Path | None = None) -> list[dict[str, Any]]:
+                     video_dir: str | Path | None = None,
+                     own_task_only: bool = False) -> list[dict[str, Any]]:
     """Rows (expert, env_id, own_task, return mean/std, success rate, bar) for every expert
-    with weights × every task in `tasks` (default: all) it can run on."""
+    with weights × every task in `tasks` (default: all) it can run on, or only its own."""
     cards = {card.name: card for card in library_cards()}
     names = list(names) if names is not None else sorted(cards)
     unknown = set(names) - set(cards)
@@ -63,6 +64,8 @@ def evaluate_library(names: Sequence[str] | None = None, episodes: int = 10,
             continue
         expert = load_expert(name)
         for env_id in env_ids:
+            if own_task_only and env_id != expert.meta["env_id"]:
+                continue
             env = gym.make(env_id)
             act = bound_policy(expert, env, cards[name].target_slot)
             if act is None:
