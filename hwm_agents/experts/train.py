@@ -170,10 +170,7 @@ def _restore(model: Any, venv: Any, tensors: dict, meta: dict) -> None:
     model.policy.load_state_dict({k[len("policy/"):]: v for k, v in tensors.items()
                                   if k.startswith("policy/")})
     load_optimizer_state("optimizer", model.policy.optimizer, tensors, meta["optimizer"])
-    # Runs started before the counts moved under "normalizer" (walk, 2026-12-14) keep theirs flat.
-    counts = meta.get("normalizer") or {"obs_count": meta["obs_rms_count"],
-                                        "ret_count": meta["ret_rms_count"]}
-    load_normalizer_state(venv, tensors, counts)
+    load_normalizer_state(venv, tensors, meta["normalizer"])
     model.num_timesteps = int(meta["num_timesteps"])
 
 
