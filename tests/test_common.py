@@ -282,6 +282,17 @@ def test_device_and_seed_validation():
         seed_everything(-1)
 
 
+def test_truncate_log_drops_rows_past_the_checkpoint(tmp_path):
+    from hwm_agents.common.logging import truncate_log
+
+    logger = CSVLogger(tmp_path / "log.csv")
+    for step in (100, 200, 300):
+        logger.log({"step": step, "return": 1.0})
+    assert truncate_log(tmp_path / "log.csv", 200) == 1
+    assert (tmp_path / "log.csv").read_text().splitlines() == ["step,return", "100,1", "200,1"]
+    assert truncate_log(tmp_path / "missing.csv", 0) == 0
+
+
 def test_csv_logger_appends_with_a_fixed_header(tmp_path):
     logger = CSVLogger(tmp_path / "log.csv")
     logger.log({"step": 1, "return": 0.5})

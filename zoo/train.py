@@ -23,7 +23,7 @@ import hwm_envs  # noqa: F401
 from hwm_agents.common.agent import Agent
 from hwm_agents.common.checkpoint import atomic_write_text, checkpoint_exists, run_lock
 from hwm_agents.common.config import parse_overrides, to_dict
-from hwm_agents.common.logging import CSVLogger
+from hwm_agents.common.logging import CSVLogger, truncate_log
 from hwm_agents.common.provenance import provenance
 from hwm_agents.registry import agent_class
 
@@ -62,6 +62,8 @@ def _run_job(agent_name: str, env_id: str, steps: int, out: Path, *,
     ckpt = out / "checkpoint"
     if checkpoint_exists(ckpt):
         agent: Agent = cls.load(ckpt, env)
+        for name in ("train.csv", "eval.csv"):
+            truncate_log(out / name, agent.num_timesteps)
         log(f"{out}: resumed at step {agent.num_timesteps}")
     else:
         agent = cls(env, seed=seed, **values)

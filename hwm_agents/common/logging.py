@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -53,3 +54,25 @@ class Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def truncate_log(path: str | Path, max_step: int, key: str = "step") -> int:
+    """Drop the rows of CSV log `path` past `max_step` (written after the checkpoint a run
+    resumes from, so they would be logged twice); returns how many were dropped."""
+    path = Path(path)
+    if not path.is_file():
+        return 0
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        return 0
+    column = rows[0].index(key)
+    kept = [rows[0]] + [r for r in rows[1:] if int(float(r[column])) <= max_step]
+    dropped = len(rows) - len(kept)
+    if dropped:
+        from hwm_agents.common.checkpoint import atomic_write_text
+
+        buffer = io.StringIO()
+        csv.writer(buffer).writerows(kept)
+        atomic_write_text(path, buffer.getvalue())
+    return dropped
