@@ -35,6 +35,7 @@ from hwm_agents.common.checkpoint import (
 )
 from hwm_agents.common.config import load_config, to_dict
 from hwm_agents.common.evaluation import EvalResult, run_episodes
+from hwm_agents.common.logging import truncate_log
 from hwm_agents.common.normalization import load_normalizer_state, normalizer_state
 from hwm_agents.common.provenance import provenance
 from hwm_agents.experts.library import POLICY, library_root, write_manifest
@@ -215,6 +216,7 @@ def _train_expert(name: str, run: Path, *, steps: int | None = None, resume: boo
         tensors, meta = load_checkpoint(state_path)
         _restore(model, venv, tensors, meta)
         wall, best = float(meta["wall_s"]), float(meta["best_eval"])
+        truncate_log(run / "curve.csv", model.num_timesteps, key="steps")
         log(f"resumed {name} at {model.num_timesteps} steps (best eval {best:.1f})")
     curve = run / "curve.csv"
     if not curve.exists():
