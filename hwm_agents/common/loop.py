@@ -16,9 +16,11 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 from hwm_agents.common.agent import ActionRescaler, Agent, Callback, TrainEvent, check_total_steps
 from hwm_agents.common.buffer import EpisodeReplayBuffer
+from hwm_agents.common.config import to_dict
 from hwm_agents.common.logging import CSVLogger, Progress
 
 EPISODE_SEED_STRIDE = 100_003  # episode k of seed s resets with s * stride + k
@@ -31,6 +33,10 @@ class ReplayAgent(Agent):
     METRICS: ClassVar[tuple[str, ...]]  # train.csv loss columns (NaN before the first update)
 
     env: gym.Env
+    config: Any  # the agent's config dataclass, as constructed (before `resolved`)
+    obs_dim: int
+    action_dim: int
+    rng: np.random.Generator
     buffer: EpisodeReplayBuffer
     rescaler: ActionRescaler
     seed: int
@@ -112,12 +118,31 @@ class ReplayAgent(Agent):
                 "length": event.episode_length, "updates": self.num_updates, "wall_s": wall_s,
                 **{k: event.metrics.get(k, math.nan) for k in self.METRICS}}
 
-    def _loop_state(self) -> dict[str, int]:
-        return {"num_timesteps": self.num_timesteps, "num_updates": self.num_updates,
-                "num_episodes": self.num_episodes}
+    def _replay_state(self, include_buffer: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+        """What every replay agent checkpoints besides its networks: kind, config, dimensions,
+        counters, RNG streams and (optionally) the buffer, as (tensors, meta)."""
+        tensors: dict[str, Any] = {"torch_rng": torch.get_rng_state()}
+        meta: dict[str, Any] = {
+            "kind": self.KIND, "config": to_dict(self.config), "obs_dim": self.obs_dim,
+            "action_dim": self.action_dim, "num_timesteps": self.num_timesteps,
+            "num_updates": self.num_updates, "num_episodes": self.num_episodes,
+            "rng": self.rng.bit_generator.state, "buffer": None,
+        }
+        if include_buffer:
+            arrays, meta["buffer"] = self.buffer.state()
+            tensors.update({f"buffer/{k}": v for k, v in arrays.items()})
+        return tensors, meta
 
-    def _restore_loop(self, meta: dict[str, Any]) -> None:
+    def _restore_replay_state(self, tensors: dict[str, torch.Tensor],
+                              meta: dict[str, Any]) -> None:
+        """Inverse of `_replay_state`; the episode in progress is not saved: learning starts one."""
+        torch.set_rng_state(tensors["torch_rng"])
+        self.rng.bit_generator.state = meta["rng"]
         self.num_timesteps = int(meta["num_timesteps"])
         self.num_updates = int(meta["num_updates"])
         self.num_episodes = int(meta["num_episodes"])
+        if meta.get("buffer"):
+            arrays = {k[len("buffer/"):]: v.numpy() for k, v in tensors.items()
+                      if k.startswith("buffer/")}
+            self.buffer.load_state(arrays, meta["buffer"])
         self._obs = None

@@ -303,17 +303,9 @@ class DreamerV3(ReplayAgent):
             opt_t, meta_optim[name] = optimizer_state(name, getattr(self, name))
             tensors.update(opt_t)
         tensors["retnorm/low"], tensors["retnorm/high"] = self.retnorm.low, self.retnorm.high
-        tensors["torch_rng"] = torch.get_rng_state()
-        meta: dict[str, Any] = {
-            "kind": KIND, "config": to_dict(self.config), "obs_dim": self.obs_dim,
-            "action_dim": self.action_dim, **self._loop_state(),
-            "update_credit": self._update_credit, **meta_optim,
-            "rng": self.rng.bit_generator.state, "buffer": None,
-        }
-        if include_buffer:
-            arrays, buffer_meta = self.buffer.state()
-            tensors.update({f"buffer/{k}": v for k, v in arrays.items()})
-            meta["buffer"] = buffer_meta
+        common, meta = self._replay_state(include_buffer)
+        tensors.update(common)
+        meta.update(update_credit=self._update_credit, **meta_optim)
         return save_checkpoint(path, tensors, meta)
 
     @classmethod
@@ -334,14 +326,8 @@ class DreamerV3(ReplayAgent):
             load_optimizer_state(name, getattr(self, name), tensors, meta[name])
         self.retnorm.low.copy_(tensors["retnorm/low"].to(self.device))
         self.retnorm.high.copy_(tensors["retnorm/high"].to(self.device))
-        torch.set_rng_state(tensors["torch_rng"])
-        self.rng.bit_generator.state = meta["rng"]
-        self._restore_loop(meta)
+        self._restore_replay_state(tensors, meta)
         self._update_credit = float(meta["update_credit"])
-        if meta.get("buffer"):
-            arrays = {k[len("buffer/"):]: v.numpy() for k, v in tensors.items()
-                      if k.startswith("buffer/")}
-            self.buffer.load_state(arrays, meta["buffer"])
         self._state = self._train_state = None
 
     def __repr__(self) -> str:

@@ -327,19 +327,11 @@ class TDMPC2(ReplayAgent):
         tensors.update(opt_t)
         tensors.update(pi_t)
         tensors["scale"] = self.scale.value
-        tensors["torch_rng"] = torch.get_rng_state()
         tensors["plan_rng"] = self.plan_generator.get_state()
-        meta: dict[str, Any] = {
-            "kind": KIND, "config": to_dict(self.config), "obs_dim": self.obs_dim,
-            "action_dim": self.action_dim, **self._loop_state(), "optim": opt_meta,
-            "pi_optim": pi_meta, "rng": self.rng.bit_generator.state,
-            "extras": {k: v.shape[1] for k, v in self.buffer.extras.items()},
-            "buffer": None,
-        }
-        if include_buffer:
-            arrays, buffer_meta = self.buffer.state()
-            tensors.update({f"buffer/{k}": v for k, v in arrays.items()})
-            meta["buffer"] = buffer_meta
+        common, meta = self._replay_state(include_buffer)
+        tensors.update(common)
+        meta.update(optim=opt_meta, pi_optim=pi_meta,
+                    extras={k: v.shape[1] for k, v in self.buffer.extras.items()})
         return save_checkpoint(path, tensors, meta)
 
     @classmethod
@@ -361,15 +353,9 @@ class TDMPC2(ReplayAgent):
         load_optimizer_state("optim", self.optim, tensors, meta["optim"])
         load_optimizer_state("pi_optim", self.pi_optim, tensors, meta["pi_optim"])
         self.scale.value.copy_(tensors["scale"].to(device))
-        torch.set_rng_state(tensors["torch_rng"])
         if "plan_rng" in tensors:  # checkpoints of the first reference runs predate it
             self.plan_generator.set_state(tensors["plan_rng"])
-        self.rng.bit_generator.state = meta["rng"]
-        self._restore_loop(meta)
-        if meta.get("buffer"):
-            arrays = {k[len("buffer/"):]: v.numpy() for k, v in tensors.items()
-                      if k.startswith("buffer/")}
-            self.buffer.load_state(arrays, meta["buffer"])
+        self._restore_replay_state(tensors, meta)
 
     def __repr__(self) -> str:
         params = sum(p.numel() for p in self.model.parameters())
