@@ -353,8 +353,7 @@ class TDMPC2(ReplayAgent):
         load_optimizer_state("optim", self.optim, tensors, meta["optim"])
         load_optimizer_state("pi_optim", self.pi_optim, tensors, meta["pi_optim"])
         self.scale.value.copy_(tensors["scale"].to(device))
-        if "plan_rng" in tensors:  # checkpoints of the first reference runs predate it
-            self.plan_generator.set_state(tensors["plan_rng"])
+        self.plan_generator.set_state(tensors["plan_rng"])
         self._restore_replay_state(tensors, meta)
 
     def __repr__(self) -> str:
