@@ -39,6 +39,11 @@ def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
     assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100, 200, 300]
     # a resumed run starts a fresh episode: Pendulum's 200-step episode is still open at 300
     assert [int(r["step"]) for r in _rows(out / "train.csv")] == [200]
+    for path in out.glob("checkpoint.*"):  # a lost checkpoint: the job starts over, cleanly
+        path.unlink()
+    assert main([*args, "--steps", "100"]) == 0
+    assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100]
+    assert json.loads((out / "result.json").read_text())["wall_s"] < record["wall_s"] + 60
 
 
 def test_train_job_errors_are_clear(tmp_path, capsys):

@@ -65,12 +65,15 @@ def _run_job(agent_name: str, env_id: str, steps: int, out: Path, *,
         for name in ("train.csv", "eval.csv"):
             truncate_log(out / name, agent.num_timesteps)
         log(f"{out}: resumed at step {agent.num_timesteps}")
-    else:
+        wall = float(json.loads(result_path.read_text()).get("wall_s", 0.0)) \
+            if result_path.is_file() else 0.0
+    else:  # a fresh start: logs of a run whose checkpoint is gone would mix two runs
         agent = cls(env, seed=seed, **values)
+        for name in ("train.csv", "eval.csv", "result.json", "curve.png"):
+            (out / name).unlink(missing_ok=True)
+        wall = 0.0
     out.mkdir(parents=True, exist_ok=True)
     evals = CSVLogger(out / "eval.csv")
-    wall = float(json.loads(result_path.read_text()).get("wall_s", 0.0)) \
-        if result_path.is_file() else 0.0
     started = time.time()
 
     def evaluate() -> None:

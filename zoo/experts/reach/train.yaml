@@ -1,6 +1,6 @@
 # hwm-zoo train-expert reach — SB3 PPO recipe (keys: hwm_agents.experts.train.ExpertRecipe)
 env_id: HWM-Reach-v0
-steps: 4000000
+steps: 2000000      # the 2026-12-14 run peaked at 1.4M and degraded after
 envs: 8
 action_scale: 0.5
 alive_bonus: 1.0
@@ -15,3 +15,4 @@ learning_rate: 0.0003
 log_std_init: -1.0
 hidden: [256, 256]
 chunk_steps: 200000
+eval_episodes: 10           # goals vary a lot per episode: 5 gave a std of ~3700
