@@ -11,6 +11,7 @@ AGENTS: dict[str, tuple[str, str]] = {
     "dreamerv3": ("hwm_agents.dreamer", "DreamerV3"),
     "ppo": ("hwm_agents.sb3", "SB3PPO"),
     "sac": ("hwm_agents.sb3", "SB3SAC"),
+    "metaworld": ("hwm_agents.hierarchical", "MetaWorldAgent"),
 }
 
 

@@ -144,6 +144,7 @@ def test_save_load_gives_identical_actions_and_resumes(tmp_path):
     agent = TDMPC2(env, **{**TINY, "seed_steps": 100, "pretrain_updates": 5})
     agent.learn(150)
     obs = env.reset(seed=3)[0]
+    agent.reset()  # an episode's MPPI warm start is not saved: compare from a fresh episode
     expected = agent.act(obs, deterministic=True)
     path = agent.save(tmp_path / "agent")
     loaded = TDMPC2.load(path, pendulum())

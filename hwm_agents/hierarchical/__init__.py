@@ -1,4 +1,10 @@
-"""The MetaWorld skill-transfer layer: fusion of plan and gate, the state-aware gate, plan runner.
+"""The MetaWorld agent and its skill-transfer layer: fusion, the state-aware gate, plan runner.
+
+    from hwm_agents.hierarchical import MetaWorldAgent
+    agent = MetaWorldAgent(gym.make("HWM-Door-v0"), model_size="1M", planning="cpu")
+    agent.learn(50_000)
+
+The parts, usable alone:
 
     from hwm_agents.hierarchical import PlanRunner, StateGate, GateTrainer, fuse_actions
     runner = PlanRunner.for_env(plan, env, library_cards())
@@ -10,6 +16,8 @@
 steps a semantic Plan on the env's predicates and replans when a step stalls.
 """
 
+from hwm_agents.hierarchical.agent import MetaWorldAgent, Reference
+from hwm_agents.hierarchical.config import GUIDANCE_COEF, MetaWorldConfig
 from hwm_agents.hierarchical.fusion import (
     ALPHA,
     fuse_actions,
@@ -23,9 +31,13 @@ from hwm_agents.hierarchical.plan_runner import STALL_STEPS, PlanRunner, ReplanF
 __all__ = [
     "ALPHA",
     "ENTROPY_COEF",
+    "GUIDANCE_COEF",
     "STALL_STEPS",
     "GateTrainer",
+    "MetaWorldAgent",
+    "MetaWorldConfig",
     "PlanRunner",
+    "Reference",
     "ReplanFn",
     "StateGate",
     "fuse_actions",

@@ -56,16 +56,18 @@ class TDMPC2(ReplayAgent):
     """
 
     KIND = KIND
+    CONFIG: type[TDMPC2Config] = TDMPC2Config
     METRICS = ("loss", "pi_loss", "grad_norm", "consistency", "reward", "value", "termination",
                "pi_log_prob", "q_scale")
 
     def __init__(self, env: gym.Env, config: TDMPC2Config | None = None, *,
                  extras: dict[str, int] | None = None, **overrides: Any) -> None:
         obs_dim, action_dim = check_box_env(env)
-        base = config if config is not None else TDMPC2Config()
-        if not isinstance(base, TDMPC2Config):
-            raise TypeError(f"config must be a TDMPC2Config, got {type(base).__name__}")
-        self.config = from_dict(TDMPC2Config, {**to_dict(base), **overrides}) if overrides \
+        base = config if config is not None else self.CONFIG()
+        if not isinstance(base, self.CONFIG):
+            raise TypeError(f"config must be a {self.CONFIG.__name__}, got "
+                            f"{type(base).__name__}")
+        self.config = from_dict(self.CONFIG, {**to_dict(base), **overrides}) if overrides \
             else base
         self.env = env
         self.obs_dim, self.action_dim = obs_dim, action_dim
@@ -178,14 +180,22 @@ class TDMPC2(ReplayAgent):
                     actions[t, :n_pi] = m.policy(pz, self._randn(n_pi, self.action_dim))[0]
                     if t < horizon - 1:
                         pz = m.next(pz, actions[t, :n_pi])
+            fixed = n_pi
+            guide = self._guide_candidates()
+            if guide is not None:  # (H, k, A) sequences kept through every iteration, like π's
+                fixed = n_pi + guide.shape[1]
+                if fixed >= n:
+                    raise ValueError(f"{fixed} fixed candidates leave no room among "
+                                     f"num_samples={n}")
+                actions[:, n_pi:fixed] = guide
             z = z.expand(n, -1)
             mean = torch.zeros(horizon, self.action_dim, device=self.device)
             if self._prev_mean is not None:
                 mean[:-1] = self._prev_mean[1:]
             std = torch.full_like(mean, cfg.max_std)
             for _ in range(cfg.iterations):
-                noise = self._randn(horizon, n - n_pi, self.action_dim)
-                actions[:, n_pi:] = (mean.unsqueeze(1) + std.unsqueeze(1) * noise).clamp(-1, 1)
+                noise = self._randn(horizon, n - fixed, self.action_dim)
+                actions[:, fixed:] = (mean.unsqueeze(1) + std.unsqueeze(1) * noise).clamp(-1, 1)
                 value = self._value(z, actions, self._randn(n, self.action_dim), self._pair())
                 value = value.float().nan_to_num(0.0)
                 elite_value, elite_idx = value.topk(n_elites)
@@ -204,6 +214,11 @@ class TDMPC2(ReplayAgent):
             action = action + std[0] * self._randn(self.action_dim)
         self._prev_mean = mean
         return action.clamp(-1, 1)
+
+    def _guide_candidates(self) -> torch.Tensor | None:
+        """Action sequences (H, k, A) MPPI must weigh besides π's (the MetaWorld agent's fused
+        experts); None here."""
+        return None
 
     @torch.no_grad()
     def act_normalized(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
@@ -289,17 +304,28 @@ class TDMPC2(ReplayAgent):
             [p for g in self.optim.param_groups for p in g["params"]], cfg.grad_clip_norm)
         self.optim.step()
         with self._autocast():
-            pi_loss, pi_terms = self._policy_loss(zs.detach(), self._pair())
+            pi_loss, pi_terms = self._policy_loss(zs.detach(), self._pair(),
+                                                  *self._policy_loss_inputs(batch))
         self.pi_optim.zero_grad(set_to_none=True)
         pi_loss.backward()
         torch.nn.utils.clip_grad_norm_(m.pi.parameters(), cfg.grad_clip_norm)
         self.pi_optim.step()
         m.update_targets(cfg.tau)
+        extra = self._after_update(batch, zs.detach())
         m.eval()
         self.num_updates += 1
         return {"loss": float(total.detach()), "pi_loss": float(pi_loss.detach()),
                 "grad_norm": float(grad_norm),
-                **{k: float(v.detach()) for k, v in {**terms, **pi_terms}.items()}}
+                **{k: float(v.detach()) for k, v in {**terms, **pi_terms}.items()}, **extra}
+
+    def _policy_loss_inputs(self, batch: Any) -> tuple[torch.Tensor, ...]:
+        """Extra arguments of `_pi_loss` taken from the batch (hook; none here)."""
+        return ()
+
+    def _after_update(self, batch: Any, zs: torch.Tensor) -> dict[str, float]:
+        """Runs after each model and policy step with the batch and its detached rollout
+        latents (hook: the MetaWorld agent trains its gate here); returns extra metrics."""
+        return {}
 
     def _seed_action(self) -> np.ndarray:
         return self.rng.uniform(-1.0, 1.0, self.action_dim).astype(np.float32)
@@ -320,6 +346,10 @@ class TDMPC2(ReplayAgent):
     # --- checkpoints ----------------------------------------------------------------------------
     def save(self, path: str | Path, include_buffer: bool = True) -> Path:
         """Weights, target Qs, optimizers, Q scale, counters and (optionally) the buffer."""
+        return save_checkpoint(path, *self._checkpoint_state(include_buffer))
+
+    def _checkpoint_state(self, include_buffer: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+        """(tensors, meta) of `save`; subclasses add theirs."""
         tensors: dict[str, Any] = {f"model/{k}": v for k, v in self.model.state_dict().items()}
         tensors.update({f"target/{i}": p for i, p in enumerate(self.model.target_params)})
         opt_t, opt_meta = optimizer_state("optim", self.optim)
@@ -332,17 +362,31 @@ class TDMPC2(ReplayAgent):
         tensors.update(common)
         meta.update(optim=opt_meta, pi_optim=pi_meta,
                     extras={k: v.shape[1] for k, v in self.buffer.extras.items()})
-        return save_checkpoint(path, tensors, meta)
+        return tensors, meta
 
     @classmethod
     def load(cls, path: str | Path, env: gym.Env, **runtime: Any) -> TDMPC2:
         """Rebuild from `save()`; `runtime` may change device/compile/bf16/threads only."""
-        tensors, meta = read_agent_checkpoint(path, KIND, env, runtime, RUNTIME_KEYS,
+        return cls._load(path, env, runtime, extras=None)
+
+    @classmethod
+    def _load(cls, path: str | Path, env: gym.Env, runtime: dict[str, Any], **init: Any
+              ) -> Any:
+        """Read, check and rebuild: `init` goes to the constructor (extras=None takes the
+        checkpoint's)."""
+        tensors, meta = read_agent_checkpoint(path, cls.KIND, env, runtime, RUNTIME_KEYS,
                                               ("config", "optim", "pi_optim"))
-        config = from_dict(TDMPC2Config, {**meta["config"], **runtime})
-        agent = cls(env, config, extras=meta.get("extras") or None)
+        config = from_dict(cls.CONFIG, {**cls._saved_config(meta), **runtime})
+        if "extras" in init and init["extras"] is None:
+            init["extras"] = meta.get("extras") or None
+        agent = cls(env, config, **init)
         agent._restore(tensors, meta)
         return agent
+
+    @classmethod
+    def _saved_config(cls, meta: dict[str, Any]) -> dict[str, Any]:
+        """The config fields a checkpoint rebuilds the agent with (hook)."""
+        return meta["config"]
 
     def _restore(self, tensors: dict[str, torch.Tensor], meta: dict[str, Any]) -> None:
         device = self.device

@@ -1,0 +1,84 @@
+"""MetaWorld hyperparameters: TD-MPC2's plus the skill-transfer layer's, paper defaults.
+
+The paper (§4.1) trains with τ = 0.3, λ = 0.05, H = 3, γ = 0.99, lr 1e-3, batch 256, α = 0.7;
+those are the defaults here where TD-MPC2's differ (lr 3e-4, γ from the episode length). The
+ablations of §4.3 are config values: `planner="uniform"` (no semantic planning), `alpha=1.0`
+(no state-aware gate), `guidance_coef=0.0` (no expert guidance of the policy prior), and
+`mppi_guidance=False` / `seed_guidance=False` for the other two uses of the fused experts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+from hwm_agents.hierarchical.fusion import ALPHA
+from hwm_agents.hierarchical.gate import ENTROPY_COEF
+from hwm_agents.hierarchical.plan_runner import STALL_STEPS
+from hwm_agents.semantic.base import TAU
+from hwm_agents.tdmpc2.config import TDMPC2Config
+
+GUIDANCE_COEF = 0.05
+"""The paper's λ: weight of ‖π(z_t) − a_ref,t‖² in the policy-prior loss."""
+
+
+@dataclass(frozen=True)
+class MetaWorldConfig(TDMPC2Config):
+    # TD-MPC2 fields the paper sets differently
+    lr: float = 1e-3
+    discount: float | None = 0.99
+    # semantic layer
+    planner: Literal["embedding", "uniform", "http"] = "embedding"
+    planner_temperature: float = TAU
+    planner_base_url: str | None = None  # http backend: OpenAI-compatible API root
+    planner_model: str | None = None  # http backend: served model name
+    instruction: str | None = None  # None: the env's own instruction
+    experts: tuple[str, ...] | None = None  # None: every trained expert that can run here
+    replan: bool = True  # ask the planner again when a plan step stalls
+    stall_steps: int = STALL_STEPS
+    # state-aware gate and fusion
+    alpha: float = ALPHA
+    fusion: Literal["linear", "precision"] = "linear"
+    gate_input: Literal["latent", "obs"] = "latent"
+    gate_hidden: tuple[int, ...] = (256,)
+    gate_embed_dim: int = 64
+    gate_lr: float = 1e-3
+    gate_entropy_coef: float = ENTROPY_COEF
+    # physical layer: how a_ref guides TD-MPC2
+    guidance_coef: float = GUIDANCE_COEF
+    mppi_guidance: bool = True
+    expert_trajs: int = 8  # MPPI candidates from the fused experts (the first exactly a_ref)
+    expert_traj_std: float = 0.1  # noise on the other expert candidates
+    seed_guidance: bool = True
+    seed_noise: float = 0.3  # std of the noise on a_ref during the seed phase
+    step_log_every: int = 10  # steps between rows of steps.csv (w, p, w̃, plan step); 0: off
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for key in ("planner_temperature", "gate_lr"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{key} must be > 0, got {value}")
+        for key in ("guidance_coef", "gate_entropy_coef", "expert_traj_std", "seed_noise"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{key} must be >= 0, got {value}")
+        if not 0.0 <= self.alpha <= 1.0:
+            raise ValueError(f"alpha must lie in [0, 1] (1 disables the gate), got {self.alpha}")
+        for key in ("stall_steps", "gate_embed_dim"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
+        for key in ("expert_trajs", "step_log_every"):
+            if getattr(self, key) < 0:
+                raise ValueError(f"{key} must be >= 0, got {getattr(self, key)}")
+        if any(h < 1 for h in self.gate_hidden):
+            raise ValueError(f"gate_hidden widths must be >= 1, got {self.gate_hidden}")
+        if self.experts is not None and not self.experts:
+            raise ValueError("experts must name at least one expert (or be None for all)")
+        if self.planner == "http" and not (self.planner_base_url and self.planner_model):
+            raise ValueError("planner='http' needs planner_base_url and planner_model")
+
+    @property
+    def gate_enabled(self) -> bool:
+        return self.alpha < 1.0

@@ -1,0 +1,194 @@
+"""The MetaWorld agent: guidance, MPPI candidates, seeding, the gate online, ablations, resume."""
+
+from __future__ import annotations
+
+import csv
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import hwm_envs  # noqa: F401
+from hwm_agents.common.config import ConfigError
+from hwm_agents.experts import load_library
+from hwm_agents.hierarchical import MetaWorldAgent, MetaWorldConfig
+from hwm_zoo.cli import main
+
+TINY = dict(model_size="1M", enc_dim=32, mlp_dim=64, latent_dim=32, num_samples=32, num_elites=4,
+            num_pi_trajs=2, iterations=2, batch_size=16, seed_steps=60, pretrain_updates=3,
+            threads=1, gate_hidden=(32,), gate_embed_dim=8, expert_trajs=4, planner="uniform")
+
+
+def stand() -> gym.Env:
+    return gym.make("HWM-Stand-v0")
+
+
+def agent_on(env: gym.Env | None = None, **overrides) -> MetaWorldAgent:
+    return MetaWorldAgent(env if env is not None else stand(), **{**TINY, **overrides})
+
+
+def test_paper_defaults_and_experts_chosen_for_the_env():
+    cfg = MetaWorldConfig()
+    assert (cfg.alpha, cfg.guidance_coef, cfg.planner_temperature, cfg.horizon) == \
+        (0.7, 0.05, 0.3, 3)
+    assert (cfg.lr, cfg.discount, cfg.batch_size) == (1e-3, 0.99, 256)
+    agent = agent_on()
+    assert set(agent.expert_names) >= {"stand", "walk"}  # the shipped, trained ones
+    assert agent.buffer.extras["expert_actions"].shape[1] == len(agent.expert_names) * 19
+
+
+def test_bad_input_is_refused_clearly():
+    with pytest.raises(TypeError, match="HWM env"):
+        MetaWorldAgent(gym.make("Pendulum-v1"), **TINY)
+    with pytest.raises(KeyError, match="nosuch"):
+        agent_on(experts=("nosuch",))
+    with pytest.raises(ConfigError, match="guidance_coef"):
+        agent_on(guidance_coef=-1.0)
+    with pytest.raises(ConfigError, match="planner_base_url"):
+        agent_on(planner="http")
+    with pytest.raises(TypeError, match="ExpertPolicy"):
+        MetaWorldAgent(stand(), library={"stand": object()}, **TINY)
+
+
+def test_fusion_step_mixes_plan_gate_and_experts():
+    env = stand()
+    agent = agent_on(env)
+    obs, _ = env.reset(seed=0)
+    ref = agent.fuse(agent._guide, obs)
+    n = len(agent.expert_names)
+    np.testing.assert_allclose(ref.w, np.full(n, 1 / n), atol=1e-6)  # uniform planner
+    np.testing.assert_allclose(ref.w_tilde, 0.7 * ref.w + 0.3 * ref.p, atol=1e-6)
+    np.testing.assert_allclose(ref.a_ref, np.clip(ref.w_tilde @ ref.actions, -1, 1), atol=1e-5)
+    experts = load_library(agent.expert_names)
+    expected = [experts[name].act(obs, env.unwrapped.obs_layout) for name in agent.expert_names]
+    np.testing.assert_allclose(ref.actions, np.stack(expected), atol=1e-6)
+
+
+def test_guidance_pulls_the_policy_prior_to_a_ref_and_vanishes_at_lambda_zero():
+    env = stand()
+    agent = agent_on(env, guidance_coef=1.0, seed_steps=10_000)
+    agent.learn(80)  # seed phase only: a buffer, no updates
+    target = torch.full((agent.cfg.horizon, 16, agent.action_dim), 0.5)
+    zs = torch.randn(agent.cfg.horizon + 1, 16, agent.cfg.latent_dim)
+
+    def distance() -> float:
+        with torch.no_grad():
+            return float((agent.model.policy(zs[:-1])[1] - target).pow(2).mean())
+
+    before = distance()
+    for _ in range(60):
+        loss, terms = agent._pi_loss(zs, torch.arange(2), target)
+        agent.pi_optim.zero_grad()
+        loss.backward()
+        agent.pi_optim.step()
+    assert "guidance" in terms and distance() < 0.5 * before
+
+    off = agent_on(env, guidance_coef=0.0)
+    batch = off.buffer  # empty is fine: with λ = 0 nothing is read from the batch
+    assert off._policy_loss_inputs(batch) == ()
+    torch.manual_seed(0)
+    plain, plain_terms = off._pi_loss(zs, torch.arange(2))
+    assert "guidance" not in plain_terms and torch.isfinite(plain)
+
+
+def test_mppi_weighs_the_fused_expert_sequences():
+    env = stand()
+    obs, _ = env.reset(seed=0)
+    for guided in (True, False):
+        agent = agent_on(env, mppi_guidance=guided, expert_traj_std=0.0)
+        ref = agent.fuse(agent._guide, obs)
+        target = torch.as_tensor(ref.a_ref)
+        # a value function that only likes a_ref held over the horizon
+        agent._value = lambda z, actions, noise, members, t=target: \
+            -(actions - t).pow(2).sum((0, 2))
+        action = agent._guided_action(obs, ref, deterministic=True)
+        hit = np.allclose(action, ref.a_ref, atol=1e-5)
+        assert hit == guided
+    agent._reference = ref
+    seqs = agent._guide_candidates()
+    assert seqs is None  # mppi_guidance=False
+    on = agent_on(env)
+    on._reference = ref
+    seqs = on._guide_candidates()
+    assert seqs.shape == (on.cfg.horizon, on.cfg.expert_trajs, on.action_dim)
+    torch.testing.assert_close(seqs[:, 0], target.expand(on.cfg.horizon, -1))
+
+
+def test_seed_phase_acts_with_the_fused_experts():
+    for guided in (True, False):
+        agent = agent_on(seed_guidance=guided, seed_noise=0.0, seed_steps=10_000)
+        agent.learn(40)
+        n = agent.buffer.size
+        taken, a_ref = agent.buffer.actions[:n], agent.buffer.extras["a_ref"][:n]
+        stored = np.isfinite(taken).all(1)  # rows of episode ends hold no action
+        assert stored.sum() == 40
+        assert np.allclose(taken[stored], a_ref[stored], atol=1e-6) == guided
+
+
+def test_gate_learns_online_and_alpha_one_switches_it_off():
+    for alpha in (0.7, 1.0):
+        agent = agent_on(alpha=alpha)
+        before = [p.detach().clone() for p in agent.gate.parameters()]
+        agent.learn(90)
+        moved = any(not torch.equal(a, b) for a, b in zip(before, agent.gate.parameters(),
+                                                          strict=True))
+        assert moved == (alpha < 1.0)
+        metrics = agent.update()
+        assert ("gate_loss" in metrics) == (alpha < 1.0)
+
+
+def test_steps_log_records_weights_and_plan_step(tmp_path):
+    agent = agent_on(step_log_every=5)
+    agent.learn(30, log_dir=tmp_path)
+    with open(tmp_path / "steps.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["step"]) for r in rows] == list(range(0, 30, 5))
+    names = agent.expert_names
+    for r in rows:
+        for key in ("w", "p", "w_tilde"):
+            assert sum(float(r[f"{key}_{n}"]) for n in names) == pytest.approx(1.0, abs=1e-4)
+        assert float(r["ref_distance"]) >= 0 and r["plan_step"] == "0"
+
+
+def test_save_load_resumes_with_gate_plan_and_expert_check(tmp_path):
+    env = gym.make("HWM-Door-v0")
+    agent = agent_on(env, planner="embedding")
+    agent.learn(90)
+    path = agent.save(tmp_path / "mw")
+    loaded = MetaWorldAgent.load(path, gym.make("HWM-Door-v0"))
+    assert loaded._guide.runner.plan.to_dict() == agent._guide.runner.plan.to_dict()
+    assert len(loaded._guide.runner.plan.steps) > 1  # the door's composite plan
+    for a, b in zip(agent.gate.parameters(), loaded.gate.parameters(), strict=True):
+        torch.testing.assert_close(a, b)
+    probe = gym.make("HWM-Door-v0")
+    for x in (agent, loaded):
+        x.bind(probe)
+    actions = []
+    for x in (agent, loaded):
+        obs, _ = probe.reset(seed=5)
+        x.reset()
+        actions.append(x.act(obs))
+    np.testing.assert_array_equal(actions[0], actions[1])
+    loaded.learn(110)
+    assert loaded.num_timesteps == 110 and loaded.num_updates == agent.num_updates + 20
+    library = load_library(agent.expert_names)
+    first = library[agent.expert_names[0]]
+    first.layers[0][1].add_(0.01)  # the same expert name, other weights
+    with pytest.raises(ValueError, match="differ from those"):
+        MetaWorldAgent.load(path, gym.make("HWM-Door-v0"), library=library)
+
+
+def test_train_cli_runs_metaworld_on_the_door_end_to_end(tmp_path):
+    out = tmp_path / "door"
+    tiny = [f"{k}={list(v) if isinstance(v, tuple) else v}" for k, v in TINY.items()
+            if k != "planner"]
+    args = ["train", "metaworld", "HWM-Door-v0", "--steps", "120", "--out", str(out),
+            "--eval-every", "120", "--eval-episodes", "1", "--checkpoint-every", "120"]
+    for item in tiny:
+        args += ["--set", item]
+    assert main(args) == 0
+    with open(out / "steps.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert rows and "w_tilde_walk" in rows[0]
+    assert (out / "result.json").is_file() and (out / "checkpoint.json").is_file()
