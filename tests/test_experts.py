@@ -193,3 +193,31 @@ def test_reach_training_goals_cover_the_door_handle():
         layout = env.unwrapped.obs_layout
         np.testing.assert_allclose(obs, env.unwrapped.current_observation())
         assert np.abs(obs[layout["goal_rel"]]).max() < 1.0  # the observation shows the new goal
+
+
+def test_warm_start_copies_an_expert_into_ppo_with_its_action_scale():
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from hwm_agents.experts.train import export_policy, warm_start
+
+    recipe = ExpertRecipe(env_id="HWM-Run-v0", action_scale=0.6, hidden=(256, 256),
+                          init_from="walk")
+    venv = VecNormalize(DummyVecEnv([lambda: make_training_env(recipe)]))
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, device="cpu",
+                policy_kwargs={"net_arch": [256, 256]})
+    warm_start(model, venv, recipe)
+    started, walk = export_policy(model, venv, "run", recipe), load_expert("walk")
+    env = gym.make("HWM-Run-v0")
+    obs = np.stack([env.reset(seed=k)[0] for k in range(4)])
+    layout = env.unwrapped.obs_layout
+    # walk's actions (scale 0.5) reproduced under scale 0.6, wherever they are not clipped
+    expected, got = walk.act(obs, layout), started.act(obs, layout)
+    unclipped = np.abs(expected) < 0.5 - 1e-4
+    assert unclipped.mean() > 0.5
+    np.testing.assert_allclose(got[unclipped], expected[unclipped], atol=1e-5)
+    assert np.all(np.abs(got[~unclipped]) >= 0.5 - 1e-4)  # clipped walk actions: at least as far
+    with pytest.raises(ValueError, match="does not match"):
+        small = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, device="cpu",
+                    policy_kwargs={"net_arch": [32]})
+        warm_start(small, venv, recipe)

@@ -77,6 +77,8 @@ class ExpertRecipe:
     chunk_steps: int = 200_000
     eval_episodes: int = 5
     seed: int = 0
+    init_from: str | None = None  # a library expert whose policy and obs statistics start it
+
 
     def __post_init__(self) -> None:
         if self.env_id not in hwm_envs.ENV_IDS:
@@ -112,6 +114,37 @@ class _Thunk:
     def __call__(self) -> gym.Env:
         os.environ.setdefault("OMP_NUM_THREADS", "1")
         return make_training_env(self.recipe)
+
+
+def warm_start(model: Any, venv: Any, recipe: ExpertRecipe) -> None:
+    """Start PPO's policy from library expert `recipe.init_from` (a curriculum: run from walk).
+
+    The mean network, log-std and observation statistics are copied; the value network starts
+    fresh (the reward differs). The output layer is rescaled by the ratio of the action scales,
+    so the warm-started policy acts as the expert did wherever its output is unclipped.
+    """
+    from hwm_agents.experts.library import load_expert
+
+    expert = load_expert(recipe.init_from)
+    linears = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    targets = [*linears, model.policy.action_net]
+    if [tuple(m.weight.shape) for m in targets] != [tuple(w.shape) for w, _ in expert.layers]:
+        raise ValueError(f"init_from={recipe.init_from!r}: its network "
+                         f"{[tuple(w.shape) for w, _ in expert.layers]} does not match this "
+                         f"recipe's {[tuple(m.weight.shape) for m in targets]}")
+    if expert.obs_dim != venv.observation_space.shape[0]:
+        raise ValueError(f"init_from={recipe.init_from!r} reads {expert.obs_dim} observation "
+                         f"values; {recipe.env_id} has {venv.observation_space.shape[0]}")
+    ratio = expert.action_scale / recipe.action_scale
+    with torch.no_grad():
+        for i, (module, (w, b)) in enumerate(zip(targets, expert.layers, strict=True)):
+            last = i == len(targets) - 1
+            module.weight.copy_(w * ratio if last else w)
+            module.bias.copy_(b * ratio if last else b)
+        model.policy.log_std.copy_(expert.log_std + float(np.log(ratio)))
+    venv.obs_rms.mean = expert.obs_mean.numpy().astype(np.float64)
+    venv.obs_rms.var = expert.obs_var.numpy().astype(np.float64)
+    venv.obs_rms.count = 1e5  # trusted statistics: adapt slowly to the new task's states
 
 
 def export_policy(model: Any, venv: Any, name: str, recipe: ExpertRecipe) -> ExpertPolicy:
@@ -218,6 +251,9 @@ def _train_expert(name: str, run: Path, *, steps: int | None = None, resume: boo
         wall, best = float(meta["wall_s"]), float(meta["best_eval"])
         truncate_log(run / "curve.csv", model.num_timesteps, key="steps")
         log(f"resumed {name} at {model.num_timesteps} steps (best eval {best:.1f})")
+    elif recipe.init_from:
+        warm_start(model, venv, recipe)
+        log(f"{name}: policy warm-started from expert {recipe.init_from!r}")
     curve = run / "curve.csv"
     if not curve.exists():
         with open(curve, "w", newline="") as f:

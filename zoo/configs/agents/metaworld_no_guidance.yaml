@@ -1,0 +1,12 @@
+# Ablation of the MetaWorld agent (paper §4.3): no expert guidance of the policy prior (λ = 0).
+# Everything else as zoo/configs/agents/metaworld.yaml.
+agent: metaworld
+default:
+  model_size: 5M
+  planning: faithful
+  guidance_coef: 0.0
+stand: {}
+walk: {}
+run: {}
+reach: {}
+door: {}
