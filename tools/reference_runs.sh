@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Start (or resume) every long reference run in the background, in two lanes so that two
-# processes share the two cores: lane 1 trains the experts, lane 2 the agents' 50k-step runs.
+# processes share the two cores: lane 1 trains the experts and then runs the door preset, lane 2
+# the cpu preset (the leaderboard's reference results, zoo/results/reference/<preset>/).
 # Every job checkpoints atomically and resumes where a stopped session left it; a finished
 # job is skipped. Logs: runs/lanes/*.log.   Usage: tools/reference_runs.sh
 set -u
@@ -15,22 +16,17 @@ expert() {  # train (or resume) one expert to its recipe's budget
   else "$ZOO" train-expert "$1"; fi
 }
 
-agent() {  # agent env preset-overrides...: a 50k-step job, seed 0
-  local agent=$1 env=$2; shift 2
-  "$ZOO" train "$agent" "$env" --steps 50000 --out "zoo/results/$agent/$env/seed0" \
-    --eval-every 5000 --eval-episodes 3 --checkpoint-every 2500 --set threads=1 "$@"
+board() {  # preset: the leaderboard's jobs of `preset`, one at a time, into zoo/results/reference/
+  "$ZOO" leaderboard --preset "$1" --out "zoo/results/reference/$1" --workers 1 --no-progress "${@:2}"
 }
 
-lane_experts() { expert reach; expert run; }
-lane_agents() {
-  agent tdmpc2 HWM-Stand-v0 --set model_size=1M --set planning=cpu
-  agent tdmpc2 HWM-Walk-v0 --set model_size=1M --set planning=cpu
-  agent dreamerv3 HWM-Stand-v0 --set preset=small
-  agent dreamerv3 HWM-Walk-v0 --set preset=small
-}
+# lane 1: the experts, then the MetaWorld comparison on the door (seed 0 first)
+lane_experts() { expert reach; expert run; board door --seeds 0; board door; }
+# lane 2: the cpu preset (TD-MPC2, DreamerV3-lite, SAC, PPO, MetaWorld on stand and walk)
+lane_agents() { board cpu; }
 
-nohup bash -c "$(declare -f expert lane_experts); ZOO=$ZOO; lane_experts" \
+nohup bash -c "$(declare -f expert board lane_experts); ZOO=$ZOO; lane_experts" \
   >> "$LANES/experts.log" 2>&1 &
-nohup bash -c "$(declare -f agent lane_agents); ZOO=$ZOO; lane_agents" \
+nohup bash -c "$(declare -f board lane_agents); ZOO=$ZOO; lane_agents" \
   >> "$LANES/agents.log" 2>&1 &
 echo "started: tail -f $LANES/experts.log $LANES/agents.log"

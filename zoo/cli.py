@@ -230,8 +230,81 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_leaderboard(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "leaderboard",
+        help="train, evaluate and tabulate a preset's agents head to head",
+        description="Run every job of a preset (agents x tasks x seeds; finished jobs are "
+        "skipped, interrupted ones resume) and write leaderboard.md/.csv/.json and "
+        "curves_<task>.png to --out. Without --preset the quick preset applies; the other "
+        "flags override the preset's choices.",
+    )
+    p.add_argument("--preset", default="quick",
+                   help="a preset of zoo/configs/presets (quick, cpu, paper, tiny) or the path of "
+                   "a preset YAML (default: quick)")
+    p.add_argument("--agents", nargs="+", metavar="AGENT",
+                   help="entries of zoo/configs/agents, e.g. tdmpc2 dreamerv3 ppo sac")
+    p.add_argument("--tasks", nargs="+", metavar="TASK", help="stand walk run reach door")
+    p.add_argument("--seeds", nargs="+", type=int, metavar="SEED")
+    p.add_argument("--steps", type=int, help="env steps per run, for every agent")
+    p.add_argument("--backend", default="local", help="local (process pool, default) or ray")
+    p.add_argument("--address", help="Ray cluster address (default: RAY_ADDRESS, else a local "
+                   "Ray instance)")
+    p.add_argument("--workers", type=int,
+                   help="local backend: parallel jobs (default: CPU cores / threads per job)")
+    p.add_argument("--out", help="results folder (default: results/<preset>)")
+    p.add_argument("--video", action="store_true", help="record eval.mp4 for every job")
+    p.add_argument("--table-only", action="store_true",
+                   help="run nothing; rebuild the table from the job folders")
+    p.add_argument("--no-progress", action="store_true", help="status lines instead of bars")
+    p.set_defaults(func=_leaderboard)
+
+
+def _names(values: list[str] | None) -> list[str] | None:
+    """`--agents a b,c` → [a, b, c]."""
+    return None if values is None else [n for v in values for n in v.split(",") if n]
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _leaderboard(args: argparse.Namespace) -> int:
+    import signal
+
+    from hwm_agents.common.config import ConfigError
+    from hwm_zoo.leaderboard import LeaderboardError, load_preset, run_leaderboard, with_choices
+
+    # SIGTERM (a cluster scheduler, `kill`) stops the sweep like Ctrl-C: workers stopped, every
+    # job left at its last checkpoint.
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        if args.steps is not None and args.steps < 1:
+            raise LeaderboardError(f"--steps must be >= 1, got {args.steps}")
+        preset = with_choices(load_preset(args.preset), agents=_names(args.agents),
+                              tasks=_names(args.tasks), seeds=args.seeds, steps=args.steps,
+                              video=args.video or None)
+        result = run_leaderboard(preset, args.out, backend=args.backend, address=args.address,
+                                 workers=args.workers, run=not args.table_only,
+                                 progress=not args.no_progress and sys.stderr.isatty(),
+                                 log=lambda line: print(line, flush=True))
+    except (ConfigError, LeaderboardError, FileNotFoundError) as err:
+        print(f"hwm-zoo leaderboard: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted: rerun the same command to resume", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    print()
+    print(result["markdown"])
+    print(f"written: {result['out']}/leaderboard.md, .csv, .json and curves_<task>.png")
+    failed = [o for o in result["outcomes"] if o["status"] == "failed"]
+    return 1 if failed else 0
+
+
 SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
-    _add_plan, _add_train_expert, _add_experts, _add_train]
+    _add_plan, _add_train_expert, _add_experts, _add_train, _add_leaderboard]
 """Parser builders, one per subcommand; add yours here."""
 
 

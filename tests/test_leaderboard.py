@@ -1,0 +1,253 @@
+"""The leaderboard: the tiny preset end to end (local and Ray), skip, resume, failures, errors."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hwm_zoo.cli import main
+from hwm_zoo.leaderboard import load_preset, plan_jobs, steps_to_convergence
+
+JOB = Path("tdmpc2") / "stand" / "seed0"  # a job folder of the tiny preset, under its --out
+
+
+def _leaderboard(out, *args):
+    return main(["leaderboard", "--preset", "tiny", "--out", str(out), "--no-progress", *args])
+
+
+def _eval_rows(folder):
+    with open(folder / "eval.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """The tiny preset (ppo and tdmpc2 on stand, 300 steps), run once on the local backend."""
+    out = tmp_path_factory.mktemp("leaderboard") / "tiny"
+    assert _leaderboard(out, "--workers", "2") == 0
+    return out
+
+
+def test_steps_to_convergence_on_constructed_curves():
+    steps = [0, 1000, 2000, 3000, 4000, 5000, 6000]
+    # 1. the first evaluation that reaches the success bar
+    assert steps_to_convergence(steps, [5, 100, 810, 700, 820, 830, 840], bar=800) == 2000
+    # 2. else the first step from which the 3-point moving average stays within 5% of the bar
+    # (40) of its final value: here 366.7 at step 4000, then 400
+    plateau = [5, 100, 300, 400, 400, 400, 400]
+    assert steps_to_convergence(steps, plateau, bar=800) == 4000
+    assert steps_to_convergence(steps, [5, 100, 390, 400, 410, 400, 395], bar=800) == 4000
+    # still rising: only the last point is near the end, which is not a plateau
+    assert steps_to_convergence(steps, [5, 50, 100, 150, 200, 250, 300], bar=800) is None
+    # a curve that never rose has not converged, nor has noise near zero (a quick-preset run)
+    assert steps_to_convergence(steps, [7, 7, 7, 7, 7, 7, 7], bar=800) is None
+    assert steps_to_convergence(steps[:5], [4.5, 4.5, 4.5, 7.6, 3.7], bar=800) is None
+    assert steps_to_convergence(steps[:3], [5, 100, 400], bar=800) is None  # too short
+    assert steps_to_convergence([], [], bar=800) is None
+    with pytest.raises(ValueError):
+        steps_to_convergence([0, 1], [1.0], bar=800)
+
+
+def test_tiny_preset_end_to_end(tiny_run):
+    for name in ("leaderboard.md", "leaderboard.csv", "leaderboard.json"):
+        assert (tiny_run / name).stat().st_size > 100
+    assert (tiny_run / "curves_stand.png").stat().st_size > 5000
+    markdown = (tiny_run / "leaderboard.md").read_text()
+    assert "| task | metric | ppo | tdmpc2 |" in markdown and "**stand** (bar 800)" in markdown
+    assert "tiny preset: 1 seed (0) on stand" in markdown
+    table = json.loads((tiny_run / "leaderboard.json").read_text())
+    cells = table["tasks"]["stand"]["cells"]
+    assert [cells[e]["status"] for e in ("ppo", "tdmpc2")] == ["finished", "finished"]
+    assert all(cells[e]["counted"] and cells[e]["return_mean"] > 0 for e in cells)
+    assert "commit" in table and "hardware" in table
+    with open(tiny_run / "leaderboard.csv", newline="") as f:
+        assert [(r["entry"], r["status"]) for r in csv.DictReader(f)] == [
+            ("ppo", "finished"), ("tdmpc2", "finished")]
+    record = json.loads((tiny_run / JOB / "result.json").read_text())
+    assert record["finished"] and record["steps"] == 300 and record["seed"] == 0
+    assert record["config"]["mlp_dim"] == 64 and record["config"]["threads"] == 1
+    assert {"commit", "command", "packages", "hardware", "wall_s"} <= set(record)
+    assert (tiny_run / JOB / "checkpoint.safetensors").is_file()
+    assert [int(r["step"]) for r in _eval_rows(tiny_run / JOB)] == [0, 150, 300]
+
+
+def test_rerun_skips_finished_jobs(tiny_run, capsys):
+    stamps = {p: p.stat().st_mtime_ns for p in tiny_run.glob("*/stand/seed0/*.*")}
+    started = time.time()
+    assert _leaderboard(tiny_run) == 0
+    assert "2 finished already (skipped), 0 to run" in capsys.readouterr().out
+    assert time.time() - started < 20
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+
+
+def test_ray_backend_runs_the_tiny_preset_with_the_same_results(tiny_run, tmp_path):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False)
+    try:
+        assert _leaderboard(tmp_path / "ray", "--backend", "ray") == 0
+    finally:
+        ray.shutdown()
+    for job in (JOB, Path("ppo") / "stand" / "seed0"):
+        returns = [r["return_mean"] for r in _eval_rows(tmp_path / "ray" / job)]
+        assert returns == [r["return_mean"] for r in _eval_rows(tiny_run / job)]
+    assert (tmp_path / "ray" / "leaderboard.md").is_file()
+
+
+def test_a_killed_job_resumes_from_its_checkpoint(tmp_path, capsys):
+    out = tmp_path / "killed"
+    command = [sys.executable, "-m", "hwm_zoo.cli", "leaderboard", "--preset", "tiny",
+               "--agents", "tdmpc2", "--out", str(out), "--workers", "1", "--no-progress"]
+    sweep = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             start_new_session=True)  # its own group: the pool dies with it
+    record = out / JOB / "result.json"
+    try:
+        deadline = time.time() + 120
+        while not record.is_file() and sweep.poll() is None and time.time() < deadline:
+            time.sleep(0.05)
+    finally:
+        os.killpg(sweep.pid, signal.SIGKILL)
+        sweep.wait()
+    killed = json.loads(record.read_text())
+    assert not killed["finished"] and killed["num_timesteps"] < 300
+    assert _leaderboard(out, "--agents", "tdmpc2") == 0
+    assert f"resumed at step {killed['num_timesteps']}" in capsys.readouterr().out
+    steps = [int(r["step"]) for r in _eval_rows(out / JOB)]
+    assert steps == [0, 150, 300]
+    assert json.loads(record.read_text())["finished"]
+
+
+def test_a_failing_job_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
+    preset = tmp_path / "broken.yaml"
+    preset.write_text("""
+agents: [ppo, tdmpc2]
+tasks: [stand]
+steps: 128
+eval_every: 128
+eval_episodes: 1
+overrides:
+  ppo: {n_envs: 2, n_steps: 64, batch_size: 64, n_epochs: 1}
+  # more elites than samples: a valid config, refused when the agent is built
+  tdmpc2: {model_size: 1M, num_samples: 16, num_elites: 32}
+""")
+    out = tmp_path / "out"
+    assert main(["leaderboard", "--preset", str(preset), "--out", str(out),
+                 "--no-progress"]) == 1
+    assert "[tdmpc2/stand/seed0] failed" in capsys.readouterr().out
+    error = (out / JOB / "error.txt").read_text()
+    assert error.startswith("Traceback") and "num_elites" in error
+    table = json.loads((out / "leaderboard.json").read_text())
+    cells = table["tasks"]["stand"]["cells"]
+    assert cells["ppo"]["status"] == "finished" and cells["tdmpc2"]["status"] == "failed"
+    markdown = (out / "leaderboard.md").read_text()
+    assert "| failed |" in markdown and f"\n- {out / JOB}" in markdown
+
+
+def test_bad_input_is_a_clear_error(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "never"
+
+    def error(*args):
+        assert main(["leaderboard", "--out", str(out), *args]) == 2
+        return capsys.readouterr().err
+
+    message = error("--agents", "dreamer")
+    assert "unknown agent 'dreamer'; valid: " in message
+    assert all(name in message for name in ("dreamerv3", "ppo", "sac", "tdmpc2"))
+    assert "unknown task 'fly'; valid: stand, walk, run, reach, door" in error("--tasks", "fly")
+    presets = "cpu, door, paper, quick, tiny"
+    assert f"unknown preset 'huge'; valid: {presets}" in error("--preset", "huge")
+    assert "unknown backend 'slurm'" in error("--backend", "slurm")
+    assert "--address is for --backend ray" in error("--address", "head:6379")
+    assert "--steps must be >= 1" in error("--steps", "0")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("agents: [ppo]\ntasks: [stand]\nsteps: lots\n")
+    assert "key 'steps': default: 'lots' is not a positive integer" in error("--preset", str(bad))
+    bad.write_text("agents: [ppo]\ntasks: [stand]\nsteps: 10\noverrides: {ppo: {lr: 1}}\n")
+    message = error("--preset", str(bad))
+    assert "unknown config key 'lr'" in message and "overrides.ppo" in message
+    bad.write_text("agents: [ppo]\ntasks: [stand]\nstep: 10\n")
+    assert "unknown config key 'step'" in error("--preset", str(bad))
+    # a malformed agent YAML: the file and the key
+    agents = tmp_path / "agents"
+    agents.mkdir()
+    (agents / "ppo.yaml").write_text("default:\n  learning_rat: 1.0e-4\n")
+    (agents / "ghost.yaml").write_text("agent: nosuch\n")
+    monkeypatch.setattr("hwm_zoo.leaderboard.config.agents_root", lambda: agents)
+    bad.write_text("agents: [ppo]\ntasks: [stand]\nsteps: 10\n")
+    message = error("--preset", str(bad))
+    assert "ppo.yaml [stand]" in message and "did you mean learning_rate" in message
+    assert "'nosuch' is not a registered agent" in error("--preset", str(bad), "--agents", "ghost")
+    assert not out.exists()
+
+
+def test_an_unreachable_ray_cluster_is_refused_before_anything_is_written(tmp_path, capsys):
+    pytest.importorskip("ray")
+    out = tmp_path / "ray"
+    assert _leaderboard(out, "--backend", "ray", "--address", "127.0.0.1:1") == 2
+    assert "cannot reach the Ray cluster at '127.0.0.1:1'" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_presets_load_and_expand(tmp_path):
+    quick = load_preset("quick")
+    assert quick.reference_experts and quick.tasks == ("stand",)
+    jobs = plan_jobs(quick, tmp_path)
+    assert {j.entry for j in jobs} == {"metaworld", "tdmpc2", "dreamerv3", "sac", "ppo"}
+    assert quick.ours_entry == "metaworld"
+    tdmpc2 = next(j for j in jobs if j.entry == "tdmpc2")
+    assert tdmpc2.overrides["model_size"] == "1M" and tdmpc2.overrides["threads"] == 1
+    assert tdmpc2.folder == tmp_path / "tdmpc2" / "stand" / "seed0"
+    paper = plan_jobs(load_preset("paper"), tmp_path)
+    assert len(paper) == 8 * 4 * 3 and {j.steps for j in paper} == {2_000_000}
+    assert len(plan_jobs(load_preset("cpu"), tmp_path)) == 5 * 2
+    door = plan_jobs(load_preset("door"), tmp_path)
+    assert len(door) == 5 * 3 and {j.agent for j in door} == {"metaworld", "tdmpc2"}
+    no_gate = next(j for j in door if j.entry == "metaworld_no_gate")
+    assert no_gate.overrides["alpha"] == 1.0 and no_gate.overrides["model_size"] == "1M"
+
+
+def _fake_run(job, returns, finished=True):
+    """A job folder as run_job leaves it: eval.csv and result.json (no checkpoint needed)."""
+    job.folder.mkdir(parents=True)
+    steps = [i * job.eval_every for i in range(len(returns))]
+    rows = "".join(f"{s},1.0,{r},0,100,0,1\n" for s, r in zip(steps, returns, strict=True))
+    (job.folder / "eval.csv").write_text(
+        "step,wall_s,return_mean,return_std,length_mean,success_rate,episodes\n" + rows)
+    (job.folder / "result.json").write_text(json.dumps({
+        "agent": job.agent, "env_id": job.env_id, "steps": job.steps, "finished": finished,
+        "num_timesteps": steps[-1], "overrides": job.overrides}))
+
+
+def test_table_marks_partial_runs_and_computes_the_improvement(tmp_path):
+    from hwm_zoo.leaderboard import build_table
+    from hwm_zoo.leaderboard.table import format_markdown
+
+    preset = tmp_path / "mine.yaml"
+    preset.write_text("agents: [ppo, sac, tdmpc2]\ntasks: [stand, walk]\nseeds: [0, 1]\n"
+                      "steps: 5000\neval_every: 1000\nours: ppo\n")
+    preset = load_preset(str(preset))
+    jobs = {(j.entry, j.task, j.seed): j for j in plan_jobs(preset, tmp_path / "out")}
+    for task in ("stand", "walk"):
+        for seed, top in ((0, 440), (1, 460)):  # ppo: 450 ± 10, on its plateau at 2000
+            _fake_run(jobs["ppo", task, seed], [5, 200, top, top, top, top])
+        for seed in (0, 1):  # sac: 300 ± 0, still rising
+            _fake_run(jobs["sac", task, seed], [5, 100, 150, 200, 250, 300])
+    _fake_run(jobs["tdmpc2", "stand", 0], [5, 600, 700], finished=False)
+    table = build_table(preset, list(jobs.values()))
+    stand = table["tasks"]["stand"]
+    assert table["ours"] == "ppo" and table["baselines"] == ["sac", "tdmpc2"]
+    ppo = stand["cells"]["ppo"]
+    assert ppo["return_mean"] == 450 and ppo["conv_steps"] == 4000  # the moving average lags
+    # the partial tdmpc2 run is shown but not compared: the best baseline is sac's 300
+    assert stand["improvement"]["return_pct"] == pytest.approx(50.0)
+    assert stand["improvement"]["conv_pct"] is None  # sac has not converged
+    markdown = format_markdown(table)
+    assert "| 450.0 ± 10.0 | 300.0 ± 0.0 | 700.0 (partial, 2k/5k) | +50.0 |" in markdown
+    assert "| **ppo** (ours) |" in markdown and "not run" in markdown  # tdmpc2 on walk
+    assert table["average"]["ppo"] == {"return_mean": 450.0, "conv_steps": 4000.0}
+    assert "tdmpc2" not in table["average"]
