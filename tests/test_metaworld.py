@@ -192,3 +192,8 @@ def test_train_cli_runs_metaworld_on_the_door_end_to_end(tmp_path):
         rows = list(csv.DictReader(f))
     assert rows and "w_tilde_walk" in rows[0]
     assert (out / "result.json").is_file() and (out / "checkpoint.json").is_file()
+    args[args.index("--steps") + 1] = "150"  # resume: steps.csv continues without repeats
+    assert main(args) == 0
+    with open(out / "steps.csv", newline="") as f:
+        steps = [int(r["step"]) for r in csv.DictReader(f)]
+    assert steps == sorted(set(steps)) and steps[-1] >= 140

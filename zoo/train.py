@@ -28,6 +28,7 @@ from hwm_agents.common.provenance import provenance
 from hwm_agents.registry import agent_class
 
 EVAL_SEED = 1_000_000  # evaluation episodes never reuse training seeds
+LOGS = ("train.csv", "eval.csv", "steps.csv")  # per-step CSVs (steps.csv: the MetaWorld agent's)
 
 
 def run_job(agent_name: str, env_id: str, steps: int, out: str | Path, **options: Any
@@ -62,14 +63,14 @@ def _run_job(agent_name: str, env_id: str, steps: int, out: Path, *,
     ckpt = out / "checkpoint"
     if checkpoint_exists(ckpt):
         agent: Agent = cls.load(ckpt, env)
-        for name in ("train.csv", "eval.csv"):
+        for name in LOGS:
             truncate_log(out / name, agent.num_timesteps)
         log(f"{out}: resumed at step {agent.num_timesteps}")
         wall = float(json.loads(result_path.read_text()).get("wall_s", 0.0)) \
             if result_path.is_file() else 0.0
     else:  # a fresh start: logs of a run whose checkpoint is gone would mix two runs
         agent = cls(env, seed=seed, **values)
-        for name in ("train.csv", "eval.csv", "result.json", "curve.png"):
+        for name in (*LOGS, "result.json", "curve.png"):
             (out / name).unlink(missing_ok=True)
         wall = 0.0
     out.mkdir(parents=True, exist_ok=True)

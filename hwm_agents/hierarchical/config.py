@@ -51,7 +51,10 @@ class MetaWorldConfig(TDMPC2Config):
     expert_trajs: int = 8  # MPPI candidates from the fused experts (the first exactly a_ref)
     expert_traj_std: float = 0.1  # noise on the other expert candidates
     seed_guidance: bool = True
-    seed_noise: float = 0.3  # std of the noise on a_ref during the seed phase
+    # std of the noise on a_ref in the seed phase. Small, because the experts act in a narrow band
+    # (stand: 0.3 of the joint range): held 300 steps on HWM-Stand, a_ref + N(0, σ²) stays up
+    # 107 steps at σ = 0.05, 75 at 0.1, 58 at 0.3 (133 with no noise; seed 0-2, untrained gate).
+    seed_noise: float = 0.05
     step_log_every: int = 10  # steps between rows of steps.csv (w, p, w̃, plan step); 0: off
 
     def __post_init__(self) -> None:
