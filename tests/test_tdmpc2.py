@@ -43,9 +43,20 @@ def test_simnorm_gives_simplices():
 def test_fast_mish_matches_torch():
     x = torch.cat([torch.linspace(-200, 200, 4001), torch.randn(1000) * 4])
     torch.testing.assert_close(mish(x), F.mish(x), atol=2e-6, rtol=1e-5)
-    x.requires_grad_(True)
-    mish(x).sum().backward()  # the gradient path uses torch's kernel
-    assert torch.isfinite(x.grad).all()
+    mine, ref = x.clone().requires_grad_(True), x.clone().requires_grad_(True)
+    mish(mine).sum().backward()
+    F.mish(ref).sum().backward()
+    torch.testing.assert_close(mine.grad, ref.grad, atol=2e-6, rtol=1e-5)
+    extreme = torch.tensor([-1e4, -100.0, 100.0, 1e4], requires_grad=True)
+    y = mish(extreme)
+    y.sum().backward()
+    torch.testing.assert_close(y.detach(), torch.tensor([0.0, 0.0, 100.0, 1e4]))
+    torch.testing.assert_close(extreme.grad, torch.tensor([0.0, 0.0, 1.0, 1.0]))
+
+
+def test_fast_mish_gradient_is_exact_in_float64():
+    x = (torch.randn(64, dtype=torch.float64) * 3).requires_grad_(True)
+    assert torch.autograd.gradcheck(mish, (x,))
 
 
 def test_config_resolution_follows_the_reference():

@@ -9,10 +9,12 @@ they use. Parameters can be read detached (the policy loss) or from the Polyak t
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import torch
 import torch.nn.functional as F
 from torch import nn
+from torch.autograd.function import once_differentiable
 
 from hwm_agents.tdmpc2.config import TDMPC2Config
 
@@ -29,15 +31,40 @@ class SimNorm(nn.Module):
         return F.softmax(x.view(*shape[:-1], -1, self.dim), dim=-1).view(shape)
 
 
-def mish(x: torch.Tensor) -> torch.Tensor:
-    """Mish, x·tanh(softplus(x)), as x − 2x / (1 + (1 + eˣ)²) when no gradient is needed.
+class _MishFunction(torch.autograd.Function):
+    """Mish with a hand-derived backward from the forward's saved intermediates.
 
-    The identity needs one exp and in-place arithmetic; PyTorch's CPU Mish kernel costs as much
-    as the matmul before it in planning. Overflow is harmless: eˣ → inf gives x, eˣ → 0 gives 0.
-    With gradients, the native kernel (and its fused backward) is used.
+    PyTorch's CPU `mish` and `mish_backward` kernels took a third of a 1M-model update (they
+    cost more than the matmuls around them); these few vectorized passes cost about 40% of that.
+    With u = eˣ, s = 1 + u and r = 1 / (s² + 1): tanh(softplus(x)) = 1 − 2r, σ(x) = 1 − 1/s,
+    and mish'(x) = tanh(sp) + x·σ(x)·(1 − tanh²(sp)). Overflow is harmless: u → inf gives
+    r = 0, σ = 1 (mish = x, slope 1); u → 0 gives r = ½, σ = 0 (mish = 0, slope 0).
+    """
+
+    @staticmethod
+    def forward(ctx: Any, x: torch.Tensor) -> torch.Tensor:  # noqa: D102
+        s = torch.exp(x).add_(1.0)
+        t = torch.rsub(s.square().add_(1.0).reciprocal_(), 1.0, alpha=2.0)
+        ctx.save_for_backward(x, s, t)
+        return x * t
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx: Any, grad: torch.Tensor) -> torch.Tensor:  # noqa: D102
+        x, s, t = ctx.saved_tensors
+        sigmoid = torch.rsub(s.reciprocal(), 1.0)
+        slope = torch.rsub(t * t, 1.0).mul_(sigmoid).mul_(x).add_(t)
+        return grad * slope
+
+
+def mish(x: torch.Tensor) -> torch.Tensor:
+    """Mish, x·tanh(softplus(x)), as x − 2x / (1 + (1 + eˣ)²).
+
+    Without a gradient: one exp and in-place arithmetic (PyTorch's CPU Mish kernel costs as
+    much as the matmul before it in planning). With one: `_MishFunction`.
     """
     if torch.is_grad_enabled() and x.requires_grad:
-        return F.mish(x)
+        return _MishFunction.apply(x)
     u = torch.exp(x).add_(1.0)
     return torch.addcmul(x, x, u.square_().add_(1.0).reciprocal_(), value=-2.0)
 
