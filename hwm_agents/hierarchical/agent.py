@@ -311,11 +311,10 @@ class MetaWorldAgent(TDMPC2):
                  a_ref: torch.Tensor | None = None
                  ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """TD-MPC2's policy loss + λ · mean_t ρ^t mean_b ‖π(z_t) − a_ref,t‖² (π's mean action)."""
-        loss, terms = super()._pi_loss(zs, members)
+        loss, terms, mean = self._pi_objective(zs, members)
         if a_ref is None:
             return loss, terms
-        _, mean, _ = self.model.policy(zs[:-1])
-        distance = (mean.float() - a_ref).pow(2).sum(-1).mean(1)  # (H,)
+        distance = (mean[:-1].float() - a_ref).pow(2).sum(-1).mean(1)  # (H,)
         guidance = (distance * self.rho[:-1]).mean()
         return loss + self.cfg.guidance_coef * guidance, {**terms, "guidance": guidance}
 

@@ -278,12 +278,19 @@ class TDMPC2(ReplayAgent):
     def _pi_loss(self, zs: torch.Tensor, members: torch.Tensor
                  ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """L_π = mean_t ρ^t mean_b(α log π − Q/S), Q the mean of two parameter-detached members."""
-        a, _, log_prob = self.model.policy(zs)
+        loss, terms, _ = self._pi_objective(zs, members)
+        return loss, terms
+
+    def _pi_objective(self, zs: torch.Tensor, members: torch.Tensor
+                      ) -> tuple[torch.Tensor, dict[str, torch.Tensor], torch.Tensor]:
+        """`_pi_loss`'s loss and terms, and π's mean action tanh(μ) at zs (for subclasses that
+        add terms on it without a second forward pass)."""
+        a, mean, log_prob = self.model.policy(zs)
         q = self._q(zs, a, members, detach=True).mean(0)  # (H+1, B)
         self.scale.update(q[0])
         q = q / self.scale.value
         loss = ((self.cfg.entropy_coef * log_prob.float() - q).mean(1) * self.rho).mean()
-        return loss, {"pi_log_prob": log_prob.mean(), "q_scale": self.scale.value}
+        return loss, {"pi_log_prob": log_prob.mean(), "q_scale": self.scale.value}, mean
 
     def _tensor_batch(self, batch: Any) -> tuple[torch.Tensor, ...]:
         def t(x: np.ndarray) -> torch.Tensor:
