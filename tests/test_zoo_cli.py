@@ -91,6 +91,14 @@ def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
     from hwm_agents.experts import load_expert
 
     assert load_expert("stand", root=root).layers[0][0].shape == (32, 49)
+    # a finished run resumed again republishes nothing: the card's recorded evaluation stays
+    from hwm_agents.experts.evaluate import record_evaluation
+    record_evaluation([{"expert": "stand", "env_id": "HWM-Stand-v0", "return_mean": 1.0}],
+                      root=root)
+    card = (root / "stand" / "policy.json").read_text()
+    assert "evaluation" in json.loads(card)["meta"]
+    assert main([*common, "--steps", "1024", "--resume"]) == 0
+    assert (root / "stand" / "policy.json").read_text() == card
     assert main(["train-expert", "stand", "--set", "nosuch=1", "--run-dir", str(run)]) == 2
 
 

@@ -32,6 +32,7 @@ from hwm_agents.common.checkpoint import (
     optimizer_state,
     run_lock,
     save_checkpoint,
+    sha256_file,
 )
 from hwm_agents.common.config import load_config, to_dict
 from hwm_agents.common.evaluation import EvalResult, run_episodes
@@ -299,12 +300,19 @@ def _training_record(recipe: ExpertRecipe, model: Any, wall: float, result: Eval
 
 
 def publish_expert(name: str, run: str | Path, root: str | Path | None = None) -> Path:
-    """Copy the run's best policy into the library folder and rewrite the manifest."""
+    """Copy the run's best policy into the library folder and rewrite the manifest.
+
+    A library policy with the same weights is left as it is: its card may carry the recorded
+    cross-task evaluation (`hwm-zoo experts --record`), which the run's copy does not.
+    """
     run = Path(run)
     root = Path(root) if root is not None else library_root()
     if not checkpoint_exists(run / "best"):
         raise FileNotFoundError(f"{run} has no evaluated policy (best.*) to publish yet")
     load_checkpoint(run / "best")  # verifies the digest before anything is copied
+    published = root / name / f"{POLICY}.safetensors"
+    if published.exists() and sha256_file(published) == sha256_file(run / "best.safetensors"):
+        return write_manifest(root)
     for suffix in (".safetensors", ".json"):
         tmp = root / name / f".{POLICY}{suffix}.tmp"
         shutil.copyfile(run / f"best{suffix}", tmp)
