@@ -1,20 +1,24 @@
 # The MetaWorld agent's claim on a CPU (issue 8, paper Table 1 and §4.3): the agent and its three
 # ablations against flat TD-MPC2 on the door, 3 seeds, 50k env steps each, every model-based
-# entry with the same 1M model and CPU planning. 15 jobs of ~3.5 h on one core each (TD-MPC2 1M
-# with CPU planning runs ~4 env steps/s on one thread): days on 2 cores, hours on a cluster
-# (`--backend ray`). The bar to aim at: MetaWorld clears the door's 600 where TD-MPC2 does not.
+# entry with the same 1M model and CPU planning; then DreamerV3-lite (small, 50k) and the
+# model-free baselines at the cpu preset's budgets (SAC 200k, PPO 1M env steps: they are cheap
+# per step and need many more). 24 jobs; a model-based one takes ~4 h on one core (TD-MPC2 1M
+# with CPU planning trains ~3.5-4 env steps/s on one thread): days on 2 cores, hours on a
+# cluster (`--backend ray`). The bar to aim at: MetaWorld clears the door's 600 where TD-MPC2
+# does not.
 description: >-
-  50k env steps per run (HumanoidBench trains 2M): the question is whether the experts' guidance
-  opens the door early, where flat TD-MPC2 cannot yet.
+  50k env steps per model-based run (HumanoidBench trains 2M): the question is whether the
+  experts' guidance opens the door early, where flat TD-MPC2 cannot yet.
 # the headline pair first: a sweep stopped early has compared them
-agents: [metaworld, tdmpc2, metaworld_uniform, metaworld_no_gate, metaworld_no_guidance]
+agents: [metaworld, tdmpc2, metaworld_uniform, metaworld_no_gate, metaworld_no_guidance,
+         dreamerv3, sac, ppo]
 ours: metaworld
 tasks: [door]
 seeds: [0, 1, 2]
-steps: 50000
-eval_every: 5000
+steps: {default: 50000, sac: 200000, ppo: 1000000}
+eval_every: {default: 5000, sac: 20000, ppo: 50000}
 eval_episodes: 3
-checkpoint_every: 2500
+checkpoint_every: {default: 2500, sac: 20000, ppo: 50000}
 threads_per_job: 1
 reference_experts: true
 overrides:
@@ -23,3 +27,4 @@ overrides:
   metaworld_uniform: {model_size: 1M, planning: cpu}
   metaworld_no_gate: {model_size: 1M, planning: cpu}
   metaworld_no_guidance: {model_size: 1M, planning: cpu}
+  dreamerv3: {preset: small}
