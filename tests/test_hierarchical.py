@@ -195,6 +195,30 @@ def test_gate_receives_gradients_through_the_fusion_only() -> None:
     assert all(p.grad is None or not p.grad.any() for p in gate.parameters())
 
 
+def test_gate_trains_through_the_precision_fusion_when_given_stds() -> None:
+    torch.manual_seed(0)
+    gate = StateGate(2, 2, hidden=(16,), embed_dim=4)
+    x, w = torch.randn(8, 2), torch.tensor([0.5, 0.5])
+    actions = ACTIONS.expand(8, 2, 3)
+    stds = torch.tensor([[0.1, 1.0, 0.5], [1.0, 0.1, 0.5]]).expand(8, 2, 3)
+    seen: list[torch.Tensor] = []
+
+    def q_fn(x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        seen.append(a)
+        return a.sum(-1)
+
+    gate_loss(gate, x, w, actions, q_fn, expert_stds=stds)
+    w_tilde = fuse_weights(w, gate(x), 0.7)
+    torch.testing.assert_close(seen[-1], precision_fusion(w_tilde, actions, stds)[0])
+    assert not torch.allclose(seen[-1], reference_action(w_tilde, actions))
+    gate_loss(gate, x, w, actions, q_fn)  # without stds: the linear a_ref
+    torch.testing.assert_close(seen[-1], reference_action(w_tilde, actions))
+    with pytest.raises(ValueError, match="expert_stds"):
+        gate_loss(gate, x, w, actions, q_fn, expert_stds=torch.zeros(8, 2, 3))
+    info = GateTrainer(gate).step(x, w, actions, q_fn, expert_stds=stds)
+    assert math.isfinite(info["loss"])
+
+
 def test_gate_learns_the_better_expert_per_state() -> None:
     gate = train_gate(entropy_coef=1e-3)
     x = torch.randn(2000, 2, generator=torch.Generator().manual_seed(123))  # held-out states

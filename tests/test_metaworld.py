@@ -138,6 +138,21 @@ def test_gate_learns_online_and_alpha_one_switches_it_off():
         assert ("gate_loss" in metrics) == (alpha < 1.0)
 
 
+def test_precision_fusion_stores_expert_stds_and_trains_the_gate_with_them():
+    agent = agent_on(fusion="precision")
+    assert "expert_stds" in agent.buffer.extras
+    seen = []
+    step = agent.gate_trainer.step
+    agent.gate_trainer.step = lambda *args: seen.append(args[4]) or step(*args)
+    agent.learn(90)
+    n, a = len(agent.expert_names), agent.action_dim
+    stds = agent.buffer.extras["expert_stds"][:agent.buffer.size].reshape(-1, n, a)
+    stds = stds[~np.isnan(stds).any((1, 2))]  # an episode's last row has no transition
+    assert len(stds) >= 80 and (stds >= 1e-3).all() and np.ptp(stds) > 0
+    assert seen and all(s is not None and s.shape[1:] == (n, a) for s in seen)
+    assert "expert_stds" not in agent_on().buffer.extras  # linear fusion: not stored
+
+
 def test_steps_log_records_weights_and_plan_step(tmp_path):
     agent = agent_on(step_log_every=5)
     agent.learn(30, log_dir=tmp_path)

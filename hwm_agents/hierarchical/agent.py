@@ -15,8 +15,9 @@ bindings and completion predicates; `hwm_agents.semantic`). Per step:
 
 The gate trains after each TD-MPC2 update on the same batch: it maximizes the critic's Q at
 the a_ref its p would have produced at the replayed states (`gate.gate_loss`: −Q/S − c·H(p),
-through the linear fusion also when acting uses the precision one). Every mechanism has an off
-switch (`MetaWorldConfig`), for the paper's ablations.
+through the fusion the agent acts with: with `fusion="precision"` the experts' stds are stored
+with each transition too). Every mechanism has an off switch (`MetaWorldConfig`), for the
+paper's ablations.
 """
 
 from __future__ import annotations
@@ -49,13 +50,19 @@ KIND = "metaworld"
 
 @dataclass(frozen=True)
 class Reference:
-    """One step's fusion: plan weights w, gate p, fused w̃ (N,), expert actions (N, A), a_ref."""
+    """One step's fusion: plan weights w, gate p, fused w̃ (N,), expert actions (N, A), a_ref,
+    and the experts' stds (N, A) when the fusion is precision-weighted."""
 
     w: np.ndarray
     p: np.ndarray
     w_tilde: np.ndarray
     actions: np.ndarray
     a_ref: np.ndarray
+    stds: np.ndarray | None = None
+
+
+STD_FLOOR = 1e-3
+"""Smallest expert std the precision fusion uses (a zero std would be infinite precision)."""
 
 
 def expert_digest(expert: ExpertPolicy) -> str:
@@ -108,7 +115,10 @@ class MetaWorldAgent(TDMPC2):
         self.experts, self.cards = self._select_experts(env, base, config, library)
         self.expert_names = tuple(e.name for e in self.experts)
         n, a = len(self.experts), int(np.prod(env.action_space.shape))
-        super().__init__(env, config, extras={"a_ref": a, "w": n, "expert_actions": n * a})
+        extras = {"a_ref": a, "w": n, "expert_actions": n * a}
+        if config.fusion == "precision":
+            extras["expert_stds"] = n * a
+        super().__init__(env, config, extras=extras)
         cfg = self.cfg
         self.planner = planner if planner is not None else build_planner(cfg)
         self._plans: dict[tuple, Plan] = {}
@@ -214,10 +224,11 @@ class MetaWorldAgent(TDMPC2):
         if stds is None:
             a_ref = reference_action(w_tilde, torch.from_numpy(actions), check=False)
         else:
+            stds = np.maximum(stds, STD_FLOOR).astype(np.float32)
             a_ref, _ = precision_fusion(w_tilde, torch.from_numpy(actions),
-                                        torch.from_numpy(np.maximum(stds, 1e-3)), check=False)
+                                        torch.from_numpy(stds), check=False)
         return Reference(w, p, w_tilde.numpy().astype(np.float32), actions,
-                         a_ref.clamp(-1, 1).numpy().astype(np.float32))
+                         a_ref.clamp(-1, 1).numpy().astype(np.float32), stds)
 
     def _guide_candidates(self) -> torch.Tensor | None:
         """a_ref held over the horizon: once exactly, the rest with noise (MPPI candidates)."""
@@ -288,8 +299,10 @@ class MetaWorldAgent(TDMPC2):
         self._episode_sums["ref_distance"] += distance
         if self._step_log is not None and self.num_timesteps % cfg.step_log_every == 0:
             self._step_log.log(self._step_row(ref, distance))
-        return action, {"a_ref": ref.a_ref, "w": ref.w,
-                        "expert_actions": ref.actions.reshape(-1)}
+        extras = {"a_ref": ref.a_ref, "w": ref.w, "expert_actions": ref.actions.reshape(-1)}
+        if ref.stds is not None:
+            extras["expert_stds"] = ref.stds.reshape(-1)
+        return action, extras
 
     def _step_row(self, ref: Reference, distance: float) -> dict[str, Any]:
         row: dict[str, Any] = {"step": self.num_timesteps, "plan_step": self._guide.runner.index,
@@ -338,7 +351,10 @@ class MetaWorldAgent(TDMPC2):
         def q_fn(_x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
             return self._q(z, action, members, detach=True).mean(0)
 
-        terms = self.gate_trainer.step(x, w, actions.view(-1, n, a), q_fn)
+        stds = batch.extras.get("expert_stds")
+        if stds is not None:
+            stds = torch.from_numpy(stds[0]).to(self.device).view(-1, n, a)
+        terms = self.gate_trainer.step(x, w, actions.view(-1, n, a), q_fn, stds)
         return {"gate_loss": terms["loss"], "gate_q": terms["q"],
                 "gate_entropy": terms["entropy"], "gate_p_max": terms["p_max"]}
 

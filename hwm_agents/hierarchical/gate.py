@@ -17,7 +17,9 @@ on "the best single expert" would not. S is TD-MPC2's running scale of Q (a runn
 of the batch's P95 − P5, at least 1), so c means the same whatever the reward scale. The
 entropy bonus H(p) = −Σ_i p_i log p_i keeps p soft while the critic is still inaccurate
 early in training; without it the gate can lock onto an expert on the critic's first noisy
-differences. With α = 1 the Q term has no gradient (the gate is switched off).
+differences. With α = 1 the Q term has no gradient (the gate is switched off). An agent
+that acts with the precision-weighted fusion passes the experts' stds and trains the gate
+through that fusion instead, so the gate optimizes the a_ref it is used for.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from hwm_agents.hierarchical.fusion import (
     check_alpha,
     check_distribution_rows,
     fuse_weights,
+    precision_fusion,
     reference_action,
 )
 from hwm_agents.tdmpc2.world_model import Mish, NormedLinear
@@ -128,12 +131,15 @@ def check_entropy_coef(entropy_coef: float) -> float:
 
 
 def _gate_terms(gate: StateGate, x: torch.Tensor, w: torch.Tensor,
-                expert_actions: torch.Tensor, q_fn: QFunction, alpha: float
+                expert_actions: torch.Tensor, q_fn: QFunction, alpha: float,
+                expert_stds: torch.Tensor | None = None
                 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Q(x, a_ref) (B,), H(p) (B,) and p (B, N), differentiable in the gate only."""
     if not isinstance(gate, StateGate):
         raise TypeError(f"gate must be a StateGate, got {type(gate).__name__}")
     tensors = {"x": x, "w": w, "expert_actions": expert_actions}
+    if expert_stds is not None:
+        tensors["expert_stds"] = expert_stds
     for what, value in tensors.items():
         if not isinstance(value, torch.Tensor):
             raise TypeError(f"{what} must be a torch.Tensor, got {type(value).__name__}")
@@ -148,9 +154,17 @@ def _gate_terms(gate: StateGate, x: torch.Tensor, w: torch.Tensor,
         raise ValueError(f"w must be (N={gate.n_experts},) or (B={batch}, N), got "
                          f"{tuple(w.shape)}")
     check_distribution_rows(w, "w")
+    if expert_stds is not None and (expert_stds.shape != a.shape
+                                    or not bool((expert_stds > 0).all())):
+        raise ValueError(f"expert_stds must be > 0 and shaped like expert_actions "
+                         f"{tuple(a.shape)}, got {tuple(expert_stds.shape)}")
     logits = gate.logits(x)
     p = F.softmax(logits, dim=-1)
-    a_ref = reference_action(fuse_weights(w, p, alpha, check=False), a, check=False)
+    w_tilde = fuse_weights(w, p, alpha, check=False)
+    if expert_stds is None:
+        a_ref = reference_action(w_tilde, a, check=False)
+    else:
+        a_ref, _ = precision_fusion(w_tilde, a, expert_stds.detach(), check=False)
     q = q_fn(x, a_ref)
     if not isinstance(q, torch.Tensor) or q.shape != (batch,):
         shape = tuple(q.shape) if isinstance(q, torch.Tensor) else type(q).__name__
@@ -169,13 +183,15 @@ def _compose(q: torch.Tensor, h: torch.Tensor, p: torch.Tensor, entropy_coef: fl
 
 def gate_loss(gate: StateGate, x: torch.Tensor, w: torch.Tensor, expert_actions: torch.Tensor,
               q_fn: QFunction, alpha: float = ALPHA, entropy_coef: float = ENTROPY_COEF, *,
-              q_scale: float | torch.Tensor = 1.0
+              q_scale: float | torch.Tensor = 1.0, expert_stds: torch.Tensor | None = None
               ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """L = −mean Q(x, a_ref)/q_scale − entropy_coef · mean H(p); see the module docstring.
 
     x (B, D): the gate's input, also what q_fn is evaluated at. w (N,) or (B, N): the plan's
     weights (per transition when the plan step changed along the batch). expert_actions
     (B, N, A): each expert's action at x, in the action units q_fn expects. q_fn(x, a) → (B,).
+    expert_stds (B, N, A), when given: the experts' Gaussian stds, and a_ref is then their
+    precision-weighted fusion (`fusion.precision_fusion`) instead of the linear one.
 
     x, w and the expert actions are detached: the loss trains the gate and nothing upstream of
     it. q_fn's parameters are part of the graph, so call `loss.backward(inputs=list(
@@ -183,7 +199,7 @@ def gate_loss(gate: StateGate, x: torch.Tensor, w: torch.Tensor, expert_actions:
     Returns the loss and detached terms (mean q, entropy, p_max) for logging.
     """
     alpha, entropy_coef = check_alpha(alpha), check_entropy_coef(entropy_coef)
-    q, h, p = _gate_terms(gate, x, w, expert_actions, q_fn, alpha)
+    q, h, p = _gate_terms(gate, x, w, expert_actions, q_fn, alpha, expert_stds)
     return _compose(q, h, p, entropy_coef, q_scale)
 
 
@@ -227,15 +243,18 @@ class GateTrainer:
         return x.to(device=device, dtype=dtype)
 
     def step(self, x: torch.Tensor | np.ndarray, w: torch.Tensor | np.ndarray,
-             expert_actions: torch.Tensor | np.ndarray, q_fn: QFunction) -> dict[str, float]:
-        """One Adam step on a batch; returns loss, q, entropy, p_max, grad_norm, q_scale."""
+             expert_actions: torch.Tensor | np.ndarray, q_fn: QFunction,
+             expert_stds: torch.Tensor | np.ndarray | None = None) -> dict[str, float]:
+        """One Adam step on a batch (precision fusion with `expert_stds`, as `gate_loss`);
+        returns loss, q, entropy, p_max, grad_norm, q_scale."""
         if self.scale is not None and self.scale.value.device != self.gate.psi.device:
             raise RuntimeError(f"the gate is on {self.gate.psi.device} but its trainer was built "
                                f"on {self.scale.value.device}; move the gate first, then build "
                                "the GateTrainer")
         x, w, a = self._tensor(x), self._tensor(w), self._tensor(expert_actions)
+        stds = None if expert_stds is None else self._tensor(expert_stds)
         with torch.enable_grad():  # a step inside an acting loop's no_grad() still trains
-            q, h, p = _gate_terms(self.gate, x, w, a, q_fn, self.alpha)
+            q, h, p = _gate_terms(self.gate, x, w, a, q_fn, self.alpha, stds)
             scale: float | torch.Tensor = 1.0
             if self.scale is not None:
                 self.scale.update(q)  # (detached) batch spread, then divide by it: TD-MPC2's π
