@@ -14,7 +14,13 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
-from hwm_agents.common.config import ConfigError, from_dict, load_yaml, parse_overrides
+from hwm_agents.common.config import (
+    for_task,
+    from_dict,
+    load_yaml,
+    parse_overrides,
+    task_sections,
+)
 from hwm_agents.common.device import DEVICES
 from hwm_envs import ENV_IDS
 
@@ -237,17 +243,7 @@ def sb3_config_for(
     cls = CONFIGS[_check_algo(algo)]
     task = task_of(task)
     path = agent_config_path(algo)
-    sections = load_yaml(path)
-    unknown = set(sections) - {"default", *TASKS}
-    if unknown:
-        raise ConfigError(f"{path}: unknown sections {sorted(unknown)}; use 'default' or a "
-                          f"task of {TASKS}")
-    merged: dict[str, Any] = {}
-    for name in ("default", task):
-        section = sections.get(name) or {}
-        if not isinstance(section, dict):
-            raise ConfigError(f"{path}: section {name!r} must be a mapping of config keys")
-        merged.update(section)
+    merged = for_task(task_sections(path, load_yaml(path), TASKS), task)
     merged.update(overrides if isinstance(overrides, Mapping) else parse_overrides(overrides))
     return from_dict(cls, merged, where=f"{path} [{task}]")
 

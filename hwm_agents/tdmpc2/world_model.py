@@ -42,7 +42,7 @@ class _MishFunction(torch.autograd.Function):
     """
 
     @staticmethod
-    def forward(ctx: Any, x: torch.Tensor) -> torch.Tensor:  # noqa: D102
+    def forward(ctx: Any, x: torch.Tensor) -> torch.Tensor:
         s = torch.exp(x).add_(1.0)
         t = torch.rsub(s.square().add_(1.0).reciprocal_(), 1.0, alpha=2.0)
         ctx.save_for_backward(x, s, t)
@@ -50,7 +50,7 @@ class _MishFunction(torch.autograd.Function):
 
     @staticmethod
     @once_differentiable
-    def backward(ctx: Any, grad: torch.Tensor) -> torch.Tensor:  # noqa: D102
+    def backward(ctx: Any, grad: torch.Tensor) -> torch.Tensor:
         x, s, t = ctx.saved_tensors
         sigmoid = torch.rsub(s.reciprocal(), 1.0)
         slope = torch.rsub(t * t, 1.0).mul_(sigmoid).mul_(x).add_(t)

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hwm_agents.common.config import ConfigError, from_dict, load_yaml
+from hwm_agents.common.config import ConfigError, for_task, from_dict, load_yaml, task_sections
 from hwm_agents.sb3.config import configs_root
 from hwm_envs import ENV_IDS
 
@@ -64,8 +64,8 @@ class Entry:
     sections: dict[str, dict[str, Any]]
 
     def settings(self, task: str) -> dict[str, Any]:
-        """The YAML's `default:` section, then the task's (the same merge as `sb3_config_for`)."""
-        return {**self.sections.get("default", {}), **self.sections.get(task, {})}
+        """The YAML's `default:` section, then the task's."""
+        return for_task(self.sections, task)
 
 
 def load_entry(name: str) -> Entry:
@@ -81,14 +81,7 @@ def load_entry(name: str) -> Entry:
         raise ConfigError(f"{path}: key 'agent': {agent!r} is not a registered agent "
                           f"({', '.join(sorted(AGENTS))}); register its class in "
                           f"hwm_agents/registry.py")
-    unknown = set(data) - {"default", *TASKS}
-    if unknown:
-        raise ConfigError(f"{path}: unknown sections {sorted(unknown)}; use 'agent', "
-                          f"'default' or a task of {TASKS}")
-    for key, section in data.items():
-        if not isinstance(section or {}, dict):
-            raise ConfigError(f"{path}: section {key!r} must be a mapping of config keys")
-    return Entry(name, agent, path, {key: dict(section or {}) for key, section in data.items()})
+    return Entry(name, agent, path, task_sections(path, data, TASKS, other_keys=("agent",)))
 
 
 def config_class(agent: str) -> type:
