@@ -1,0 +1,73 @@
+"""tools/: the reference-run scripts (staging verified checkpoints, starting lanes)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from hwm_agents.common.checkpoint import save_checkpoint, sha256_file
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _git(repo: Path, *args: str) -> str:
+    return subprocess.run(["git", *args], cwd=repo, check=True, capture_output=True,
+                          text=True).stdout
+
+
+def _snapshot(repo: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, str(ROOT / "tools" / "snapshot_runs.py"), "runs"],
+                          cwd=repo, env=env, capture_output=True, text=True)
+
+
+def test_snapshot_stages_verified_checkpoints_of_unfinished_jobs_only(tmp_path):
+    repo = tmp_path / "repo"
+    job, done = repo / "runs" / "a" / "seed0", repo / "runs" / "b" / "seed0"
+    for folder, finished in ((job, False), (done, True)):
+        folder.mkdir(parents=True)
+        save_checkpoint(folder / "checkpoint", {"w": torch.arange(4.0)}, {"num_timesteps": 7})
+        (folder / "eval.csv").write_text("step,return_mean\n0,1.0\n")
+        (folder / "result.json").write_text(json.dumps({"finished": finished}))
+    (repo / ".gitignore").write_text("runs/**/checkpoint.*\n")
+    _git(repo, "init", "-q")
+    result = _snapshot(repo)
+    assert result.returncode == 0, result.stderr
+    assert "checkpoint at step 7 staged" in result.stdout and "finished" in result.stdout
+    staged = set(_git(repo, "diff", "--cached", "--name-only").split())
+    assert staged == {f"runs/a/seed0/{name}" for name in
+                      ("checkpoint.json", "checkpoint.safetensors", "eval.csv", "result.json")}
+    blob = _git(repo, "ls-files", "-s", "runs/a/seed0/checkpoint.safetensors").split()[1]
+    assert blob == _git(repo, "hash-object", str(job / "checkpoint.safetensors")).strip()
+    assert json.loads(_git(repo, "show", ":runs/a/seed0/checkpoint.json"))["sha256"] == \
+        sha256_file(job / "checkpoint.safetensors")
+
+
+def test_snapshot_refuses_a_checkpoint_that_does_not_match_its_record(tmp_path, monkeypatch):
+    spec = importlib.util.spec_from_file_location("snapshot_runs",
+                                                  ROOT / "tools" / "snapshot_runs.py")
+    snapshot_runs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(snapshot_runs)
+    monkeypatch.setattr(snapshot_runs, "RETRIES", 2)
+    monkeypatch.setattr(snapshot_runs.time, "sleep", lambda _: None)
+    folder = tmp_path / "job"
+    folder.mkdir()
+    save_checkpoint(folder / "checkpoint", {"w": torch.zeros(3)}, {"num_timesteps": 1})
+    (folder / "checkpoint.safetensors").write_bytes(b"tampered")
+    with pytest.raises(RuntimeError, match="kept changing"):
+        snapshot_runs.verified_copy(folder, tmp_path)
+
+
+def test_reference_runs_script_refuses_an_unknown_lane(tmp_path):
+    env = {**os.environ, "HWM_ZOO": "echo", "HWM_LANES": str(tmp_path)}
+    result = subprocess.run(["bash", str(ROOT / "tools" / "reference_runs.sh"), "door", "nope"],
+                            env=env, capture_output=True, text=True)
+    assert result.returncode == 2 and "unknown lane 'nope'" in result.stderr
+    assert not list(tmp_path.iterdir())  # nothing was started
