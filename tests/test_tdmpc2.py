@@ -198,3 +198,16 @@ def test_tdmpc2_learns_pendulum(tmp_path):
     assert result.mean_return > -900, result.returns
     assert (tmp_path / "train.csv").read_text().count("\n") == 11  # header + 10 episodes
     assert dataclasses.asdict(agent.cfg)["discount"] == pytest.approx(0.975)
+
+
+def test_bf16_on_a_cpu_without_bf16_units_warns(monkeypatch):
+    import warnings
+
+    import hwm_agents.common.device as device
+
+    for native, bf16, warned in ((False, True, True), (True, True, False), (False, False, False)):
+        monkeypatch.setattr(device, "cpu_has_native_bf16", lambda native=native: native)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            TDMPC2(pendulum(), **{**TINY, "bf16": bf16})
+        assert any("emulated" in str(w.message) for w in caught) == warned, (native, bf16)

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import random
+import warnings
+from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -21,6 +24,31 @@ def resolve_device(device: str) -> torch.device:
     if device == "cpu":
         return torch.device("cpu")
     raise ValueError(f"device must be one of {DEVICES} (or cuda:N), got {device!r}")
+
+
+BF16_CPU_FLAGS = ("amx_bf16", "avx512_bf16")
+"""x86 CPU flags of native bfloat16 matmul units; without them oneDNN emulates bf16."""
+
+
+@lru_cache(maxsize=1)
+def cpu_has_native_bf16() -> bool | None:
+    """Whether the CPU has bf16 matmul units (from /proc/cpuinfo; None where unreadable)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return None
+    flags = next((line.split(":", 1)[1].split() for line in text.splitlines()
+                  if line.startswith("flags")), None)
+    return None if flags is None else any(flag in flags for flag in BF16_CPU_FLAGS)
+
+
+def warn_if_bf16_is_emulated(bf16: bool, device: torch.device) -> None:
+    """bf16 autocast pays only with native bf16 units: emulated, it ran 15-30× slower than fp32
+    (TD-MPC2 on an AVX2-only AMD EPYC, `benchmarks/agent_speed.py`, 2026-12-16)."""
+    if bf16 and device.type == "cpu" and cpu_has_native_bf16() is False:
+        warnings.warn("bf16=True on a CPU without AMX or AVX512-BF16: bfloat16 matmuls are "
+                      "emulated there and many times slower than float32; use bf16=False",
+                      RuntimeWarning, stacklevel=3)
 
 
 def seed_everything(seed: int) -> np.random.Generator:

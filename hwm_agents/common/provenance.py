@@ -28,7 +28,8 @@ def git_commit() -> str:
 
 @lru_cache(maxsize=1)
 def hardware() -> dict[str, object]:
-    """CPU model and count, memory, and the CUDA device if torch sees one."""
+    """CPU model and count, whether it has bf16 matmul units, memory, and the CUDA device if
+    torch sees one."""
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -37,8 +38,11 @@ def hardware() -> dict[str, object]:
                 break
     except OSError:
         pass
+    from hwm_agents.common.device import cpu_has_native_bf16
+
     info: dict[str, object] = {"cpu": cpu, "cpu_count": _cpu_count(),
-                               "platform": platform.platform()}
+                               "platform": platform.platform(),
+                               "bf16_native": cpu_has_native_bf16()}
     try:
         pages = Path("/proc/meminfo").read_text().split()
         info["memory_gib"] = round(int(pages[1]) / 2**20, 1)

@@ -81,7 +81,7 @@ class DreamerConfig:
     buffer_size: int = 1_000_000
     # runtime
     device: str = "auto"
-    bf16: bool = False  # bf16 autocast for matmuls (AMX on recent x86 CPUs; any CUDA GPU)
+    bf16: bool = False  # bf16 autocast (pays with AMX/AVX512-BF16 or a GPU; emulated elsewhere)
     threads: int | None = None  # torch CPU threads; None leaves torch's setting
     seed: int = 0
 

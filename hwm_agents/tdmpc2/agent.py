@@ -31,7 +31,7 @@ from hwm_agents.common.checkpoint import (
     save_checkpoint,
 )
 from hwm_agents.common.config import from_dict, to_dict
-from hwm_agents.common.device import resolve_device, seed_everything
+from hwm_agents.common.device import resolve_device, seed_everything, warn_if_bf16_is_emulated
 from hwm_agents.common.loop import ReplayAgent
 from hwm_agents.common.math import RunningScale, TwoHot, soft_ce
 from hwm_agents.tdmpc2.config import TDMPC2Config
@@ -73,6 +73,7 @@ class TDMPC2(ReplayAgent):
         self.obs_dim, self.action_dim = obs_dim, action_dim
         self.cfg = cfg = self.config.resolved(action_dim, episode_length_of(env))
         self.device = resolve_device(cfg.device)
+        warn_if_bf16_is_emulated(cfg.bf16, self.device)
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         self.rng = seed_everything(cfg.seed)

@@ -79,7 +79,7 @@ class TDMPC2Config:
     # runtime
     device: str = "auto"
     compile: bool = False
-    bf16: bool = False  # bf16 autocast for matmuls (AMX on recent x86 CPUs; any CUDA GPU)
+    bf16: bool = False  # bf16 autocast (pays with AMX/AVX512-BF16 or a GPU; emulated elsewhere)
     threads: int | None = None  # torch CPU threads; None leaves torch's setting
     seed: int = 0
 
