@@ -37,13 +37,31 @@ def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
     assert main([*args, "--steps", "300"]) == 0  # a larger budget resumes from the checkpoint
     assert "resumed at step 200" in capsys.readouterr().out
     assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100, 200, 300]
+    segments = json.loads((out / "result.json").read_text())["segments"]
+    assert [(s["from_step"], s["to_step"]) for s in segments] == [(0, 200), (200, 300)]
+    assert all(s["commit"] and s["cpu"] and s["wall_s"] >= 0 for s in segments)
     # a resumed run starts a fresh episode: Pendulum's 200-step episode is still open at 300
     assert [int(r["step"]) for r in _rows(out / "train.csv")] == [200]
     for path in out.glob("checkpoint.*"):  # a lost checkpoint: the job starts over, cleanly
         path.unlink()
     assert main([*args, "--steps", "100"]) == 0
     assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100]
-    assert json.loads((out / "result.json").read_text())["wall_s"] < record["wall_s"] + 60
+    fresh = json.loads((out / "result.json").read_text())
+    assert fresh["wall_s"] < record["wall_s"] + 60 and len(fresh["segments"]) == 1
+
+
+def test_resumed_segments_are_cut_at_the_checkpoint():
+    from hwm_zoo.train import earlier_segments
+
+    record = {"segments": [{"from_step": 0, "to_step": 5000, "commit": "a", "cpu": "x"},
+                           {"from_step": 5000, "to_step": 7300, "commit": "b", "cpu": "y"}]}
+    assert [(s["from_step"], s["to_step"]) for s in earlier_segments(record, 7000)] == \
+        [(0, 5000), (5000, 7000)]
+    assert [s["commit"] for s in earlier_segments(record, 5000)] == ["a"]
+    legacy = earlier_segments({"num_timesteps": 2600, "commit": "c", "wall_s": 9.0,
+                               "hardware": {"cpu": "z"}}, 2500)
+    assert legacy[0]["to_step"] == 2500 and "last writer" in legacy[0]["note"]
+    assert earlier_segments({}, 0) == []
 
 
 def test_train_job_errors_are_clear(tmp_path, capsys):

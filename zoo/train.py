@@ -8,6 +8,8 @@ The job folder holds `checkpoint.*` (agent with its replay buffer, written atomi
 `--eval-every` steps: mean/std return and success over `--eval-episodes` seeded episodes),
 `result.json` (provenance: commit, command, config, package versions, hardware, wall time) and
 `curve.png`. Rerunning the same command resumes from the checkpoint; a finished job is skipped.
+A run resumed across sessions may span commits and machines: `result.json`'s `segments` lists
+each stretch of steps with the commit, CPU and wall time it ran under.
 """
 
 from __future__ import annotations
@@ -66,13 +68,17 @@ def _run_job(agent_name: str, env_id: str, steps: int, out: Path, *,
         for name in LOGS:
             truncate_log(out / name, agent.num_timesteps)
         log(f"{out}: resumed at step {agent.num_timesteps}")
-        wall = float(json.loads(result_path.read_text()).get("wall_s", 0.0)) \
-            if result_path.is_file() else 0.0
+        previous = json.loads(result_path.read_text()) if result_path.is_file() else {}
+        wall = float(previous.get("wall_s", 0.0))
+        segments = earlier_segments(previous, agent.num_timesteps)
     else:  # a fresh start: logs of a run whose checkpoint is gone would mix two runs
         agent = cls(env, seed=seed, **values)
         for name in (*LOGS, "result.json", "curve.png"):
             (out / name).unlink(missing_ok=True)
-        wall = 0.0
+        wall, segments = 0.0, []
+    origin = provenance()
+    segment = {"from_step": agent.num_timesteps, "commit": origin["commit"],
+               "cpu": origin["hardware"].get("cpu")}
     out.mkdir(parents=True, exist_ok=True)
     evals = CSVLogger(out / "eval.csv")
     started = time.time()
@@ -85,10 +91,12 @@ def _run_job(agent_name: str, env_id: str, steps: int, out: Path, *,
         log(row)
 
     def write_record(finished: bool) -> dict[str, Any]:
+        now = {"to_step": agent.num_timesteps, "wall_s": round(time.time() - started, 1)}
         record = {"agent": agent_name, "env_id": env_id, "steps": steps, "seed": seed,
                   "finished": finished, "num_timesteps": agent.num_timesteps,
                   "wall_s": round(wall + time.time() - started, 1),
-                  "config": to_dict(agent.config), "overrides": values, **provenance()}
+                  "config": to_dict(agent.config), "overrides": values, **origin,
+                  "segments": [*segments, {**segment, **now}]}
         atomic_write_text(result_path, json.dumps(record, indent=1) + "\n")
         return record
 
@@ -110,6 +118,25 @@ def _run_job(agent_name: str, env_id: str, steps: int, out: Path, *,
     record = write_record(finished=True)
     plot_curve(out)
     return record
+
+
+def earlier_segments(record: dict[str, Any], resumed_at: int) -> list[dict[str, Any]]:
+    """The segments of a resumed run's record, cut at the checkpoint it resumes from (steps
+    after it are redone). A record written before segments were kept becomes one segment
+    attributed to its last writer, marked as such."""
+    segments = record.get("segments")
+    if segments is None:
+        if not record:
+            return []
+        hardware = record.get("hardware") or {}
+        segments = [{"from_step": 0, "to_step": record.get("num_timesteps", resumed_at),
+                     "commit": record.get("commit"), "cpu": hardware.get("cpu"),
+                     "wall_s": record.get("wall_s"), "note": "before segments were recorded: "
+                     "commit and cpu are the last writer's"}]
+    kept = [dict(s) for s in segments if s["from_step"] < resumed_at]
+    if kept:
+        kept[-1]["to_step"] = min(kept[-1]["to_step"], resumed_at)
+    return kept
 
 
 def plot_curve(out: str | Path) -> Path | None:
