@@ -122,6 +122,37 @@ def test_a_killed_job_resumes_from_its_checkpoint(tmp_path, capsys):
     assert json.loads(record.read_text())["finished"]
 
 
+def test_plan_alone_column_is_measured_once_and_shown(tmp_path):
+    from hwm_zoo.leaderboard.reference import evaluate_plan_references
+    from hwm_zoo.leaderboard.table import build_table, format_markdown
+
+    path = tmp_path / "plan.yaml"
+    path.write_text("""
+agents: [metaworld, tdmpc2]
+ours: metaworld
+tasks: [stand]
+steps: 1000
+reference_plan: true
+overrides:
+  metaworld: {model_size: 1M, planner: uniform, experts: [stand]}
+""")
+    preset, out, logged = load_preset(str(path)), tmp_path / "out", []
+    rows = evaluate_plan_references(preset, out, episodes=1, log=logged.append)
+    stand = rows["stand"]
+    assert len(logged) == 1 and stand["episodes"] == 1 and stand["return_mean"] > 800
+    assert stand["steps"] == "stand" and set(stand["inputs"]["expert_digests"]) == {"stand"}
+    assert evaluate_plan_references(preset, out, episodes=1, log=logged.append) == rows
+    assert len(logged) == 1  # stored, with what it was computed from
+    evaluate_plan_references(preset, out, episodes=2, log=logged.append)
+    assert len(logged) == 2  # other inputs: measured again
+    table = build_table(preset, plan_jobs(preset, out), rows)
+    markdown = format_markdown(table)
+    assert "| metaworld plan alone (Σ wᵢπᵢ, no learning) | Imp. (%) |" in markdown
+    assert f"| {stand['return_mean']:.1f} ± 0.0 |" in markdown
+    without = load_preset("tiny")  # no MetaWorld entry: no column
+    assert evaluate_plan_references(without, out, episodes=1) == {}
+
+
 def test_a_failing_job_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
     preset = tmp_path / "broken.yaml"
     preset.write_text("""

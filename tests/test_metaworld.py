@@ -12,7 +12,7 @@ import torch
 import hwm_envs  # noqa: F401
 from hwm_agents.common.config import ConfigError
 from hwm_agents.experts import load_library
-from hwm_agents.hierarchical import MetaWorldAgent, MetaWorldConfig
+from hwm_agents.hierarchical import MetaWorldAgent, MetaWorldConfig, PlanPolicy
 from hwm_zoo.cli import main
 
 TINY = dict(model_size="1M", enc_dim=32, mlp_dim=64, latent_dim=32, num_samples=32, num_elites=4,
@@ -151,6 +151,30 @@ def test_precision_fusion_stores_expert_stds_and_trains_the_gate_with_them():
     assert len(stds) >= 80 and (stds >= 1e-3).all() and np.ptp(stds) > 0
     assert seen and all(s is not None and s.shape[1:] == (n, a) for s in seen)
     assert "expert_stds" not in agent_on().buffer.extras  # linear fusion: not stored
+
+
+def test_plan_alone_acts_with_the_plan_weights_as_the_agent_fuses_them_at_alpha_one():
+    env = gym.make("HWM-Door-v0")
+    policy = PlanPolicy(env, MetaWorldConfig(planner="uniform"))
+    agent = agent_on(gym.make("HWM-Door-v0"), alpha=1.0)
+    assert policy.expert_names == agent.expert_names
+    obs, _ = env.reset(seed=3)
+    action = policy.act(obs)
+    ref = agent.fuse(agent._guide, obs)  # the agent's guide is on its own env: same predicates
+    np.testing.assert_allclose(action, agent.rescaler.to_env(ref.a_ref), atol=1e-6)
+    assert policy.describe()["steps"] == " → ".join(policy.plan.experts)
+    # one expert with all the weight is that expert, and the episode is the expert's
+    single = PlanPolicy(stand(), MetaWorldConfig(planner="uniform", experts=("stand",)))
+    expert = load_library(["stand"])["stand"]
+    obs, _ = single.env.reset(seed=0)
+    np.testing.assert_allclose(single.act(obs), expert.act(obs, single.env.unwrapped.obs_layout),
+                               atol=1e-6)
+    result = single.evaluate(episodes=1, seed=0)
+    assert result.lengths == (1000,) and result.returns[0] > 800  # the stand expert's ~890
+    with pytest.raises(TypeError, match="HWM env"):
+        PlanPolicy(gym.make("Pendulum-v1"))
+    with pytest.raises(TypeError, match="MetaWorldConfig"):
+        PlanPolicy(stand(), {"planner": "uniform"})
 
 
 def test_steps_log_records_weights_and_plan_step(tmp_path):

@@ -27,6 +27,23 @@ def test_plan_json_is_a_valid_plan(capsys: pytest.CaptureFixture[str]) -> None:
     assert plan.experts == ("reach",) and plan.steps[0].binding == {"goal_rel": "goal"}
 
 
+def test_plan_evaluate_acts_the_plan_out_with_the_experts(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    args = ["plan", "stand still", "--task", "stand", "--backend", "uniform", "--evaluate", "1"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "1. " in out and "plan alone on HWM-Stand-v0 (linear fusion, 1 episode from seed 0)" \
+        in out
+    assert main([*args, "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["episodes"] == 1 and 0 < result["length_mean"] <= 1000
+    assert Plan.from_dict(result["plan"]).backend == "uniform"
+    with pytest.raises(SystemExit):
+        main(["plan", "stand still", "--evaluate", "1"])  # --task all has no env
+    assert "needs N >= 1 and one --task" in capsys.readouterr().err
+
+
 def test_http_backend_falls_back_when_the_server_is_down(
     capsys: pytest.CaptureFixture[str],
 ) -> None:

@@ -7,9 +7,11 @@ A subcommand is a function that adds its parser (`_add_plan`) and a handler it s
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import warnings
 from collections.abc import Callable, Sequence
+from typing import Any
 
 Handler = Callable[[argparse.Namespace], int]
 
@@ -35,6 +37,15 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--temperature", type=float, default=TAU, help=f"softmax τ (default {TAU})")
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
+    rollout = p.add_argument_group(
+        "rollout", "act out the plan with the trained experts, no learning: a = Σ wᵢπᵢ(s) "
+        "(hwm_agents.hierarchical.PlanPolicy)")
+    rollout.add_argument("--evaluate", type=int, metavar="N",
+                         help="episodes on --task's env (the plan then uses only the experts "
+                         "that can run there)")
+    rollout.add_argument("--fusion", choices=("linear", "precision"), default="linear",
+                         help="how the experts' actions are mixed (default: linear)")
+    rollout.add_argument("--seed", type=int, default=0, help="first episode's seed (default 0)")
     http = p.add_argument_group("http backend")
     http.add_argument(
         "--base-url", help="OpenAI-compatible API root, e.g. http://127.0.0.1:11434/v1"
@@ -68,20 +79,56 @@ def _plan(args: argparse.Namespace) -> int:
             timeout=args.timeout,
             max_retries=args.max_retries,
         )
+    if args.evaluate is not None and (args.evaluate < 1 or args.task == "all"):
+        args.parser.error("--evaluate needs N >= 1 and one --task (whose env it runs)")
+    policy = None
     try:
         planner = make_planner(args.backend, **options)
         targets, predicates = task_names(args.task)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            plan = planner.plan(args.instruction, library_cards(), targets, predicates)
+            if args.evaluate is None:
+                plan = planner.plan(args.instruction, library_cards(), targets, predicates)
+            else:
+                policy = _plan_policy(args, planner)
+                plan = policy.plan
     except (ValueError, TypeError, FileNotFoundError) as err:
         print(f"hwm-zoo plan: error: {err}", file=sys.stderr)
         return 2
     for warning in caught:
         print(f"warning: {warning.message}", file=sys.stderr)
-    if args.json:
+    if args.json and policy is None:
         print(plan.to_json())
         return 0
+    if not args.json:
+        _print_plan(plan)
+    if policy is not None:
+        result = policy.evaluate(args.evaluate, seed=args.seed).summary()
+        if args.json:
+            print(json.dumps({"plan": plan.to_dict(), "fusion": args.fusion, "seed": args.seed,
+                              **result}, indent=2))
+        else:
+            episodes = f"{args.evaluate} episode{'s' * (args.evaluate > 1)}"
+            print(f"plan alone on {policy.env.spec.id} ({args.fusion} fusion, {episodes} from "
+                  f"seed {args.seed}): return {result['return_mean']:.1f} ± "
+                  f"{result['return_std']:.1f}, length {result['length_mean']:.0f}, success "
+                  f"{result['success_rate']:.0%}")
+    return 0
+
+
+def _plan_policy(args: argparse.Namespace, planner: Any) -> Any:
+    """The PlanPolicy that acts out `args.instruction` on `args.task`'s env."""
+    import gymnasium as gym
+
+    from hwm_agents.hierarchical import MetaWorldConfig, PlanPolicy
+    from hwm_envs import ENV_IDS
+
+    env_id = next(env_id for env_id, (task, _) in ENV_IDS.items() if task == args.task)
+    config = MetaWorldConfig(instruction=args.instruction, fusion=args.fusion)
+    return PlanPolicy(gym.make(env_id), config, planner=planner)
+
+
+def _print_plan(plan: Any) -> None:
     print(f"instruction: {plan.instruction}")
     print(f"backend: {plan.backend}" + (" (fallback)" if "fallback" in plan.metadata else ""))
     if plan.metadata.get("low_confidence"):
@@ -98,7 +145,6 @@ def _plan(args: argparse.Namespace) -> int:
             + ("  (implied)" if i - 1 in implied else "")
         )
         print("     weights: " + "  ".join(f"{n}={w:.3f}" for n, w in step.weights.items()))
-    return 0
 
 
 def _add_train_expert(sub: argparse._SubParsersAction) -> None:
@@ -161,8 +207,6 @@ def _add_experts(sub: argparse._SubParsersAction) -> None:
 
 
 def _experts(args: argparse.Namespace) -> int:
-    import json
-
     from hwm_agents.common.checkpoint import CheckpointError
     from hwm_agents.experts.evaluate import evaluate_library, format_table, record_evaluation
 

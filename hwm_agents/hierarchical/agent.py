@@ -22,7 +22,6 @@ paper's ablations.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,11 +36,16 @@ from hwm_agents.common.config import from_dict, to_dict
 from hwm_agents.common.logging import CSVLogger
 from hwm_agents.experts.policy import ExpertPolicy
 from hwm_agents.hierarchical.config import MetaWorldConfig
-from hwm_agents.hierarchical.fusion import fuse_weights, precision_fusion, reference_action
+from hwm_agents.hierarchical.fusion import fuse_weights, fused_action
 from hwm_agents.hierarchical.gate import GateTrainer, StateGate
-from hwm_agents.hierarchical.guide import ExpertGuide, check_hwm_env, expert_sources
-from hwm_agents.semantic.base import Planner, make_planner
-from hwm_agents.semantic.cards import ExpertCard
+from hwm_agents.hierarchical.guide import (
+    ExpertGuide,
+    build_planner,
+    check_hwm_env,
+    expert_digest,
+    select_experts,
+)
+from hwm_agents.semantic.base import Planner
 from hwm_agents.semantic.plan import Plan
 from hwm_agents.tdmpc2.agent import TDMPC2
 
@@ -59,28 +63,6 @@ class Reference:
     actions: np.ndarray
     a_ref: np.ndarray
     stds: np.ndarray | None = None
-
-
-STD_FLOOR = 1e-3
-"""Smallest expert std the precision fusion uses (a zero std would be infinite precision)."""
-
-
-def expert_digest(expert: ExpertPolicy) -> str:
-    """sha256 over an expert's tensors: a checkpoint names exactly the experts it learned with."""
-    digest = hashlib.sha256()
-    for name, tensor in sorted(expert.tensors().items()):
-        digest.update(name.encode())
-        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
-    return digest.hexdigest()
-
-
-def build_planner(cfg: MetaWorldConfig) -> Planner:
-    if cfg.planner == "http":
-        return make_planner("http", base_url=cfg.planner_base_url, model=cfg.planner_model,
-                            temperature=cfg.planner_temperature)
-    if cfg.planner == "embedding":
-        return make_planner("embedding", temperature=cfg.planner_temperature)
-    return make_planner("uniform")
 
 
 class MetaWorldAgent(TDMPC2):
@@ -104,7 +86,7 @@ class MetaWorldAgent(TDMPC2):
     def __init__(self, env: gym.Env, config: MetaWorldConfig | None = None, *,
                  library: dict[str, ExpertPolicy] | None = None,
                  planner: Planner | str | None = None, **overrides: Any) -> None:
-        base = check_hwm_env(env)
+        check_hwm_env(env)
         if isinstance(planner, str):  # a backend name is the config field of that name
             overrides["planner"], planner = planner, None
         config = config if config is not None else MetaWorldConfig()
@@ -112,7 +94,7 @@ class MetaWorldAgent(TDMPC2):
             raise TypeError(f"config must be a MetaWorldConfig, got {type(config).__name__}")
         if overrides:
             config = from_dict(MetaWorldConfig, {**to_dict(config), **overrides})
-        self.experts, self.cards = self._select_experts(env, base, config, library)
+        self.experts, self.cards = select_experts(env, config, library)
         self.expert_names = tuple(e.name for e in self.experts)
         n, a = len(self.experts), int(np.prod(env.action_space.shape))
         extras = {"a_ref": a, "w": n, "expert_actions": n * a}
@@ -133,47 +115,6 @@ class MetaWorldAgent(TDMPC2):
         self._episode_sums: dict[str, float] = {}
 
     # --- experts, plans, guides -----------------------------------------------------------------
-    @staticmethod
-    def _select_experts(env: gym.Env, base: Any, cfg: MetaWorldConfig,
-                        library: dict[str, ExpertPolicy] | None
-                        ) -> tuple[tuple[ExpertPolicy, ...], tuple[ExpertCard, ...]]:
-        from hwm_agents.experts.library import has_weights, library_cards, load_expert
-
-        cards = {card.name: card for card in library_cards()}
-        if library is None:
-            names = cfg.experts or [name for name in cards if has_weights(name)]
-            library = {name: load_expert(name) for name in names}
-        elif not isinstance(library, dict) or not all(
-                isinstance(e, ExpertPolicy) for e in library.values()):
-            raise TypeError("library must map expert names to ExpertPolicy objects "
-                            "(hwm_agents.experts.load_library())")
-        elif cfg.experts is not None:
-            missing = [name for name in cfg.experts if name not in library]
-            if missing:
-                raise KeyError(f"config.experts names {missing}, not in the library given "
-                               f"({sorted(library)})")
-            library = {name: library[name] for name in cfg.experts}
-        action_dim = int(np.prod(env.action_space.shape))
-        chosen, chosen_cards, skipped = [], [], []
-        for name, expert in library.items():
-            if name not in cards:
-                raise KeyError(f"expert {name!r} has no card in the library ({sorted(cards)}); "
-                               "the planner matches instructions against cards")
-            runs = expert.action_dim == action_dim and expert_sources(
-                expert, cards[name], base.obs_layout, base.target_parts) is not None
-            if not runs:
-                skipped.append(name)
-                continue
-            chosen.append(expert)
-            chosen_cards.append(cards[name])
-        if skipped and cfg.experts is not None:
-            raise ValueError(f"experts {skipped} cannot run on this env (its observation parts "
-                             f"are {sorted(base.obs_layout)}, its targets {base.target_parts})")
-        if not chosen:
-            raise ValueError("no trained expert can run on this env; train one with "
-                             "`hwm-zoo train-expert NAME`")
-        return tuple(chosen), tuple(chosen_cards)
-
     def plan_for(self, env: gym.Env) -> Plan:
         """The planner's plan for `env`'s instruction (or `config.instruction`), cached."""
         base = check_hwm_env(env)
@@ -221,14 +162,8 @@ class MetaWorldAgent(TDMPC2):
             p = np.full(n, 1.0 / n, np.float32)
         w_tilde = fuse_weights(torch.from_numpy(w), torch.from_numpy(p), self.cfg.alpha,
                                check=False)
-        if stds is None:
-            a_ref = reference_action(w_tilde, torch.from_numpy(actions), check=False)
-        else:
-            stds = np.maximum(stds, STD_FLOOR).astype(np.float32)
-            a_ref, _ = precision_fusion(w_tilde, torch.from_numpy(actions),
-                                        torch.from_numpy(stds), check=False)
         return Reference(w, p, w_tilde.numpy().astype(np.float32), actions,
-                         a_ref.clamp(-1, 1).numpy().astype(np.float32), stds)
+                         fused_action(w_tilde, actions, stds), stds)
 
     def _guide_candidates(self) -> torch.Tensor | None:
         """a_ref held over the horizon: once exactly, the rest with noise (MPPI candidates)."""

@@ -144,6 +144,20 @@ def precision_fusion(weights: ArrayLike, means: ArrayLike, stds: ArrayLike, *,
     return mean, precision.rsqrt()
 
 
+def fused_action(weights: torch.Tensor, expert_actions: np.ndarray,
+                 stds: np.ndarray | None = None) -> np.ndarray:
+    """One acting step's a_ref from fused weights (N,) and the experts' actions (N, A): linear,
+    or precision-weighted when their stds (N, A, > 0) are given; clipped to [-1, 1], float32.
+    Unchecked (the acting path; the inputs come from the guide)."""
+    actions = torch.from_numpy(np.asarray(expert_actions))
+    if stds is None:
+        a_ref = reference_action(weights, actions, check=False)
+    else:
+        a_ref, _ = precision_fusion(weights, actions, torch.from_numpy(np.asarray(stds)),
+                                    check=False)
+    return a_ref.clamp(-1, 1).numpy().astype(np.float32)
+
+
 def fuse_actions(w: np.ndarray, p: np.ndarray, expert_actions: np.ndarray,
                  alpha: float = ALPHA) -> np.ndarray:
     """The numpy path for acting: a_ref from w (N,), p (N,) or (B, N) and actions (N, A) or

@@ -6,10 +6,14 @@ observation parts it consumes. An expert's target slot (reach's `goal_rel`) is f
 observation part the current plan step binds to it (`handle_rel` on the door); when the step
 binds nothing, the env's only target part of the right size stands in (a door has one target,
 the handle), else zeros — the goal at the hand, i.e. "hold the hand still".
+
+`select_experts` and `build_planner` assemble what a guide needs from a `MetaWorldConfig`; the
+MetaWorld agent and the plan alone (`composition.PlanPolicy`) both use them.
 """
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -17,11 +21,15 @@ import gymnasium as gym
 import numpy as np
 
 from hwm_agents.experts.policy import ExpertPolicy
+from hwm_agents.hierarchical.config import MetaWorldConfig
 from hwm_agents.hierarchical.plan_runner import PlanRunner
+from hwm_agents.semantic.base import Planner, make_planner
 from hwm_agents.semantic.cards import ExpertCard
 from hwm_agents.semantic.plan import Plan
 
 HWM_ATTRIBUTES = ("obs_layout", "predicates", "targets", "target_parts", "instruction")
+STD_FLOOR = 1e-3
+"""Smallest expert std the guide reports (a zero std would be infinite precision in fusion)."""
 
 
 def check_hwm_env(env: gym.Env) -> Any:
@@ -33,6 +41,70 @@ def check_hwm_env(env: gym.Env) -> Any:
                         "HWM env (an instruction, predicates, targets and a named observation "
                         "layout), e.g. gym.make('HWM-Door-v0')")
     return base
+
+
+def expert_digest(expert: ExpertPolicy) -> str:
+    """sha256 over an expert's tensors: a checkpoint names exactly the experts it learned with."""
+    digest = hashlib.sha256()
+    for name, tensor in sorted(expert.tensors().items()):
+        digest.update(name.encode())
+        digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    return digest.hexdigest()
+
+
+def build_planner(cfg: MetaWorldConfig) -> Planner:
+    """The planner backend `cfg` names, with its settings."""
+    if cfg.planner == "http":
+        return make_planner("http", base_url=cfg.planner_base_url, model=cfg.planner_model,
+                            temperature=cfg.planner_temperature)
+    if cfg.planner == "embedding":
+        return make_planner("embedding", temperature=cfg.planner_temperature)
+    return make_planner("uniform")
+
+
+def select_experts(env: gym.Env, cfg: MetaWorldConfig,
+                   library: dict[str, ExpertPolicy] | None = None
+                   ) -> tuple[tuple[ExpertPolicy, ...], tuple[ExpertCard, ...]]:
+    """The experts (and their cards) that act on `env`: `library` or the shipped library's
+    trained ones, narrowed to `cfg.experts` when set, keeping those that can run on `env`
+    (an expert `cfg.experts` names that cannot is an error; so is none at all)."""
+    from hwm_agents.experts.library import has_weights, library_cards, load_expert
+
+    base = check_hwm_env(env)
+    cards = {card.name: card for card in library_cards()}
+    if library is None:
+        names = cfg.experts or [name for name in cards if has_weights(name)]
+        library = {name: load_expert(name) for name in names}
+    elif not isinstance(library, dict) or not all(
+            isinstance(e, ExpertPolicy) for e in library.values()):
+        raise TypeError("library must map expert names to ExpertPolicy objects "
+                        "(hwm_agents.experts.load_library())")
+    elif cfg.experts is not None:
+        missing = [name for name in cfg.experts if name not in library]
+        if missing:
+            raise KeyError(f"config.experts names {missing}, not in the library given "
+                           f"({sorted(library)})")
+        library = {name: library[name] for name in cfg.experts}
+    action_dim = int(np.prod(env.action_space.shape))
+    chosen, chosen_cards, skipped = [], [], []
+    for name, expert in library.items():
+        if name not in cards:
+            raise KeyError(f"expert {name!r} has no card in the library ({sorted(cards)}); "
+                           "the planner matches instructions against cards")
+        runs = expert.action_dim == action_dim and expert_sources(
+            expert, cards[name], base.obs_layout, base.target_parts) is not None
+        if not runs:
+            skipped.append(name)
+            continue
+        chosen.append(expert)
+        chosen_cards.append(cards[name])
+    if skipped and cfg.experts is not None:
+        raise ValueError(f"experts {skipped} cannot run on this env (its observation parts "
+                         f"are {sorted(base.obs_layout)}, its targets {base.target_parts})")
+    if not chosen:
+        raise ValueError("no trained expert can run on this env; train one with "
+                         "`hwm-zoo train-expert NAME`")
+    return tuple(chosen), tuple(chosen_cards)
 
 
 def _size(part: slice) -> int:
@@ -91,7 +163,8 @@ class ExpertGuide:
 
     def step(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Advance the plan on the env's predicates; return w (N,), the experts' mean actions
-        (N, A) in the agent's units and, with `distributions`, their stds (N, A)."""
+        (N, A) in the agent's units and, with `distributions`, their stds (N, A), floored at
+        `STD_FLOOR`."""
         self.runner.update(self.base.predicates())
         binding = self.runner.binding
         means, stds = [], []
@@ -112,4 +185,5 @@ class ExpertGuide:
             return self.runner.weight_vector(), actions, None
         # std in agent units: the same affine map without its offset
         unit = self.to_agent(np.ones_like(actions)) - self.to_agent(np.zeros_like(actions))
-        return self.runner.weight_vector(), actions, np.stack(stds) * np.abs(unit)
+        stds = np.maximum(np.stack(stds) * np.abs(unit), STD_FLOOR).astype(np.float32)
+        return self.runner.weight_vector(), actions, stds

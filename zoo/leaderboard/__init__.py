@@ -7,10 +7,13 @@
 Every run is an independent job `(entry, task, seed, budget, overrides)` in
 `<out>/<entry>/<task>/seed<k>/`, run by `hwm_zoo.train.run_job`: a finished job is skipped, an
 interrupted one resumes from its checkpoint, a failing one leaves `error.txt` and the sweep goes
-on. Then `leaderboard.md`/`.csv`/`.json` and `curves_<task>.png` are written to `<out>`.
+on. Then `leaderboard.md`/`.csv`/`.json` and `curves_<task>.png` are written to `<out>`, with
+the reference columns (`reference`: the pretrained experts, and the MetaWorld plan alone, which
+the leaderboard evaluates itself in a few episodes).
 
 Modules: `config` (presets, entries, jobs), `runner` (the local and Ray backends), `table`
-(aggregation, steps to convergence, the formats), `plots` (learning curves).
+(aggregation, steps to convergence, the formats), `reference` (the reference columns), `plots`
+(learning curves).
 """
 
 from __future__ import annotations
@@ -100,12 +103,14 @@ def run_leaderboard(preset: Preset, out: str | Path | None = None, *, backend: s
     """Run the preset's unfinished jobs on `backend`, then write the table and the plots.
 
     `out` defaults to `results/<preset>`; `workers` (local backend) to the CPU count divided by
-    the preset's threads per job; `run=False` only rebuilds the table. Returns the table data,
-    its markdown, the jobs' outcomes and the folder. Nothing is written before every name and
-    config has been checked and the backend is reachable.
+    the preset's threads per job; `run=False` trains nothing and rebuilds the table (the plan
+    alone is still measured where it is missing or stale: evaluation episodes only). Returns the
+    table data, its markdown, the jobs' outcomes and the folder. Nothing is written before every
+    name and config has been checked and the backend is reachable.
     """
     from hwm_agents.common.provenance import hardware
     from hwm_zoo.leaderboard.plots import plot_curves
+    from hwm_zoo.leaderboard.reference import evaluate_plan_references
     from hwm_zoo.leaderboard.runner import connect_ray, run_local, run_ray
 
     if backend not in BACKENDS:
@@ -136,7 +141,8 @@ def run_leaderboard(preset: Preset, out: str | Path | None = None, *, backend: s
             display.close()
             if started:
                 ray.shutdown()
-    table = build_table(preset, jobs)
+    plans = evaluate_plan_references(preset, out, log=log)
+    table = build_table(preset, jobs, plans)
     markdown = write_table(table, out)
     plot_curves(table, out)
     return {"table": table, "markdown": markdown, "outcomes": outcomes, "out": out}

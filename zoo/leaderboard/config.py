@@ -142,6 +142,7 @@ class Preset:
     ours: str | None = None  # the entry the improvement column is computed for
     baselines: tuple[str, ...] | None = None  # None: every entry but ours and its variants
     reference_experts: bool = False  # show the pretrained experts' measured returns
+    reference_plan: bool = False  # show `ours`'s plan alone (Σ wᵢπᵢ, no learning), measured
     overrides: Any = field(default_factory=dict)  # {entry: {config key: value}}
 
     def __post_init__(self) -> None:

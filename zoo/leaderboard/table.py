@@ -1,9 +1,10 @@
 """The head-to-head table from the job folders: return, success, steps to convergence.
 
-It reads only what the jobs wrote (`result.json`, `eval.csv`, `error.txt`), so it can be rebuilt
-at any time. The layout is the paper's Table 1: a group of rows per task (one per metric), a
-column per entry, then the pretrained experts' reference column and the improvement of `ours`
-over the best baseline. Only finished runs count; partial ones are shown and marked.
+It reads only what the jobs wrote (`result.json`, `eval.csv`, `error.txt`) and the reference
+rows (`reference`), so it can be rebuilt at any time. The layout is the paper's Table 1: a group
+of rows per task (one per metric), a column per entry, then the reference columns (the
+pretrained experts, `ours`'s plan alone) and the improvement of `ours` over the best baseline.
+Only finished runs count; partial ones are shown and marked.
 """
 
 from __future__ import annotations
@@ -17,9 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from hwm_agents.common.checkpoint import atomic_write_text, read_meta
+from hwm_agents.common.checkpoint import atomic_write_text
 from hwm_agents.common.provenance import provenance
 from hwm_zoo.leaderboard.config import BAR_OF, ENV_ID_OF, Job, Preset, _steps, budget_text
+from hwm_zoo.leaderboard.reference import expert_reference
 
 SMOOTHING = 3  # evaluations in the trailing moving average of the convergence rule
 TOLERANCE = 0.05  # of the task's success bar: 40 return on stand, 30 on door
@@ -107,28 +109,6 @@ def _summary(entry: str, task: str, budget: int, runs: list[dict[str, Any]]) -> 
     return cell
 
 
-def expert_reference() -> dict[str, dict[str, Any]]:
-    """The pretrained experts' own-task rows of `zoo/experts/evaluation.json`, by task."""
-    from hwm_agents.experts.library import library_root
-
-    root = library_root()
-    path = root / "evaluation.json"
-    if not path.is_file():
-        return {}
-    rows = {}
-    for row in json.loads(path.read_text()):
-        task = next((t for t, e in ENV_ID_OF.items() if e == row["env_id"]), None)
-        if not row.get("own_task") or task is None:
-            continue
-        policy = root / row["expert"] / "policy"
-        meta = read_meta(policy)["meta"] if policy.with_suffix(".json").is_file() else {}
-        rows[task] = {"entry": "expert", "expert": row["expert"], "task": task,
-                      "return_mean": row["return_mean"], "return_std": row["return_std"],
-                      "success_rate": row["success_rate"], "episodes": row["episodes"],
-                      "training_steps": meta.get("training", {}).get("steps")}
-    return rows
-
-
 def _improvement(ours: float | None, best: float | None, higher_is_better: bool
                  ) -> float | None:
     if ours is None or best is None or best == 0:
@@ -136,10 +116,13 @@ def _improvement(ours: float | None, best: float | None, higher_is_better: bool
     return 100.0 * ((ours - best) if higher_is_better else (best - ours)) / abs(best)
 
 
-def build_table(preset: Preset, jobs: list[Job]) -> dict[str, Any]:
-    """Everything the table shows, as plain data (what leaderboard.json holds)."""
+def build_table(preset: Preset, jobs: list[Job],
+                plans: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
+    """Everything the table shows, as plain data (what leaderboard.json holds). `plans`: the
+    plan-alone rows by task (`reference.evaluate_plan_references`)."""
     baselines = preset.baseline_entries()
     experts = expert_reference() if preset.reference_experts else {}
+    plans = plans or {}
     tasks: dict[str, Any] = {}
     for task in preset.tasks:
         cells = {}
@@ -147,7 +130,7 @@ def build_table(preset: Preset, jobs: list[Job]) -> dict[str, Any]:
             mine = [j for j in jobs if j.entry == entry and j.task == task]
             cells[entry] = _summary(entry, task, mine[0].steps, [read_run(j) for j in mine])
         row: dict[str, Any] = {"env_id": ENV_ID_OF[task], "bar": BAR_OF[task], "cells": cells,
-                               "expert": experts.get(task)}
+                               "expert": experts.get(task), "plan_alone": plans.get(task)}
         if preset.ours_entry:
             counted = [cells[b] for b in baselines if cells[b]["counted"]]
             ours = cells[preset.ours_entry] if cells[preset.ours_entry]["counted"] else {}
@@ -202,36 +185,50 @@ def _pct(value: float | None) -> str:
     return "—" if value is None else f"{value:+.1f}"
 
 
+def _reference_cells(ref: dict[str, Any] | None) -> tuple[str, str]:
+    """A reference row's return and success cells."""
+    if not ref:
+        return "—", ""
+    return f"{ref['return_mean']:.1f} ± {ref['return_std']:.1f}", f"{ref['success_rate']:.0%}"
+
+
 def format_markdown(table: dict[str, Any]) -> str:
     """The table in the paper's Table 1 layout: a group of metric rows per task."""
     entries, ours = table["agents"], table["ours"]
-    experts = [t["expert"] for t in table["tasks"].values() if t["expert"]]
+    rows = table["tasks"].values()
+    experts = [t["expert"] for t in rows if t["expert"]]
+    plans = any(t.get("plan_alone") for t in rows)
     header = [f"**{e}** (ours)" if e == ours else e for e in entries]
     if experts:
         budgets = " / ".join(sorted({_steps(x["training_steps"]) for x in experts
                                      if x["training_steps"]}))
         header.append(f"expert (pretrained, PPO {budgets} steps)" if budgets
                       else "expert (pretrained, PPO)")
+    if plans:
+        header.append(f"{ours} plan alone (Σ wᵢπᵢ, no learning)")
     if ours:
         header.append("Imp. (%)")
     lines = ["| task | metric | " + " | ".join(header) + " |", "|" + "---|" * (len(header) + 2)]
 
-    def add(task: str, metric: str, cells: list[str], expert: str = "", imp: str = "") -> None:
-        cells = cells + ([expert] if experts else []) + ([imp] if ours else [])
+    def add(task: str, metric: str, cells: list[str], references: tuple[str, str] = ("", ""),
+            imp: str = "") -> None:
+        cells = (cells + ([references[0]] if experts else []) + ([references[1]] if plans else [])
+                 + ([imp] if ours else []))
         lines.append(f"| {task} | {metric} | " + " | ".join(cells) + " |")
 
-    first = next(iter(table["tasks"].values()))["cells"]
+    first = next(iter(rows))["cells"]
     seeds = first[entries[0]]["seeds"]
     add("budget", f"env steps per run × {seeds} seed{'s' * (seeds > 1)}",
         [_steps(first[e]["budget"]) for e in entries])
     for task, row in table["tasks"].items():
-        cells, ref, imp = row["cells"], row["expert"], row.get("improvement", {})
+        cells, imp = row["cells"], row.get("improvement", {})
+        (expert_return, expert_success), (plan_return, plan_success) = (
+            _reference_cells(row["expert"]), _reference_cells(row.get("plan_alone")))
         add(f"**{task}** (bar {row['bar']:g})", "return ± std ↑",
-            [_return_cell(cells[e]) for e in entries],
-            f"{ref['return_mean']:.1f} ± {ref['return_std']:.1f}" if ref else "—",
+            [_return_cell(cells[e]) for e in entries], (expert_return, plan_return),
             _pct(imp.get("return_pct")))
         add("", "success", [f"{cells[e]['success_rate']:.0%}" if "success_rate" in cells[e]
-                            else "" for e in entries], f"{ref['success_rate']:.0%}" if ref else "")
+                            else "" for e in entries], (expert_success, plan_success))
         add("", "steps to convergence ↓", [_conv_cell(cells[e]) for e in entries],
             imp=_pct(imp.get("conv_pct")))
     average = table["average"]
@@ -264,6 +261,13 @@ def format_notes(table: dict[str, Any]) -> str:
                      "experts` (zoo/experts/evaluation.json; ± std over its "
                      f"{experts[0]['episodes']} evaluation episodes, one policy); a reference "
                      "for scale, not a baseline.")
+    plans = [t["plan_alone"] for t in table["tasks"].values() if t.get("plan_alone")]
+    if plans:
+        notes.append(f"Plan alone: the frozen experts composed by {table['ours']}'s semantic "
+                     "weights, a = Σ wᵢπᵢ(s), with its plan stepping and replanning but no gate "
+                     "and no TD-MPC2 (`hwm_agents.hierarchical.PlanPolicy`, its settings for the "
+                     f"task; {plans[0]['episodes']} episodes on the agents' evaluation seeds): "
+                     "what the agent's guidance starts from before it learns.")
     if table["ours"]:
         notes.append(f"Imp. (%): {table['ours']} against the best of "
                      f"{', '.join(table['baselines'])} (return: higher is better; steps to "
@@ -292,6 +296,12 @@ def _csv_rows(table: dict[str, Any]) -> list[dict[str, Any]]:
                          "budget": expert["training_steps"], "seeds": 1, "seeds_finished": 1,
                          **{k: expert[k] for k in ("return_mean", "return_std",
                                                    "success_rate")}})
+        if row.get("plan_alone"):
+            plan = row["plan_alone"]
+            rows.append({"task": task, "entry": f"plan_alone:{table['ours']}",
+                         "kind": "reference", "status": "no learning", "budget": 0,
+                         "seeds": 1, "seeds_finished": 1,
+                         **{k: plan[k] for k in ("return_mean", "return_std", "success_rate")}})
     return rows
 
 

@@ -21,6 +21,8 @@ eval_episodes: 3
 checkpoint_every: {default: 2500, sac: 20000, ppo: 50000}
 threads_per_job: 1
 reference_experts: true
+# the experts composed by the MetaWorld plan, without learning (a few evaluation episodes)
+reference_plan: true
 overrides:
   tdmpc2: {model_size: 1M, planning: cpu}
   metaworld: {model_size: 1M, planning: cpu}

@@ -16,3 +16,5 @@ checkpoint_every: 50000
 threads_per_job: 2
 gpus_per_job: {default: 1, ppo: 0}  # SB3's PPO with an MLP policy runs best on the CPU
 reference_experts: true
+# the experts composed by the MetaWorld plan, without learning (a few evaluation episodes)
+reference_plan: true

@@ -16,6 +16,8 @@ eval_every: {default: 500, sac: 5000, ppo: 10000}
 eval_episodes: 2
 threads_per_job: 1
 reference_experts: true
+# the experts composed by the MetaWorld plan, without learning (a few evaluation episodes)
+reference_plan: true
 overrides:
   # CPU settings: the 1M model with CPU planning, and a seed phase of one episode's worth of
   # steps with 200 pretraining updates (the default, 5 episodes and 5000 updates, alone would
