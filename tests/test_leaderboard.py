@@ -237,12 +237,14 @@ def test_presets_load_and_expand(tmp_path):
     assert len(paper) == 8 * 4 * 3 and {j.steps for j in paper} == {2_000_000}
     assert len(plan_jobs(load_preset("cpu"), tmp_path)) == 5 * 2
     door = plan_jobs(load_preset("door"), tmp_path)
-    assert len(door) == 8 * 3
+    assert len(door) == 9 * 3
     assert {j.agent for j in door} == {"metaworld", "tdmpc2", "dreamerv3", "sac", "ppo"}
     assert [j.entry for j in door[:2]] == ["metaworld"] * 2  # the headline agent runs first
     assert {j.entry: j.steps for j in door}["ppo"] == 1_000_000
     no_gate = next(j for j in door if j.entry == "metaworld_no_gate")
     assert no_gate.overrides["alpha"] == 1.0 and no_gate.overrides["model_size"] == "1M"
+    mpc_ref = next(j for j in door if j.entry == "metaworld_mpc_ref")
+    assert mpc_ref.overrides["mpc_ref_coef"] == 1.0 and mpc_ref.overrides["planning"] == "cpu"
 
 
 def _fake_run(job, returns, finished=True):

@@ -115,6 +115,27 @@ def test_mppi_weighs_the_fused_expert_sequences():
     torch.testing.assert_close(seqs[:, 0], target.expand(on.cfg.horizon, -1))
 
 
+def test_mpc_ref_coef_puts_a_ref_into_the_planning_objective():
+    env = stand()
+    obs, _ = env.reset(seed=0)
+    distances = {}
+    for coef in (0.0, 100.0):
+        agent = agent_on(stand(), mpc_ref_coef=coef)
+        ref = agent.fuse(agent._guide, obs)
+        action = agent._guided_action(obs, ref, deterministic=True)
+        distances[coef] = float(np.linalg.norm(action - ref.a_ref))
+        assert agent._plan_penalty(torch.zeros(3, 5, agent.action_dim)) is None  # not acting
+    # untrained, MPPI picks any candidate; paying 100·‖a − a_ref‖², it picks a_ref itself
+    assert distances[0.0] > 0.5 and distances[100.0] < 1e-5
+    agent._reference = agent.fuse(agent._guide, obs)
+    a_ref = torch.as_tensor(agent._reference.a_ref)
+    sequences = torch.stack([a_ref.expand(3, -1), (a_ref + 0.5).expand(3, -1)], dim=1)
+    np.testing.assert_allclose(agent._plan_penalty(sequences).numpy(),
+                               [0.0, 100.0 * 0.25 * agent.action_dim], rtol=1e-5)
+    with pytest.raises(ConfigError, match="mpc_ref_coef"):
+        agent_on(mpc_ref_coef=-1.0)
+
+
 def test_seed_phase_acts_with_the_fused_experts():
     for guided in (True, False):
         agent = agent_on(seed_guidance=guided, seed_noise=0.0, seed_steps=10_000)

@@ -11,7 +11,8 @@ bindings and completion predicates; `hwm_agents.semantic`). Per step:
 4. TD-MPC2 acts, guided by a_ref three ways: the policy-prior loss gains λ·‖π(z_t) − a_ref,t‖²
    (a_ref stored with each transition), MPPI weighs `expert_trajs` fused-expert sequences
    (a_ref held over the horizon, exactly and with noise) beside π's and its Gaussian's, and the
-   seed phase acts with a_ref plus noise instead of uniform random actions.
+   seed phase acts with a_ref plus noise instead of uniform random actions; with
+   `mpc_ref_coef` = c > 0, MPPI's objective also pays c · mean_t ‖a_t − a_ref‖² (off by default).
 
 The gate trains after each TD-MPC2 update on the same batch: it maximizes the critic's Q at
 the a_ref its p would have produced at the replayed states (`gate.gate_loss`: −Q/S − c·H(p),
@@ -175,6 +176,14 @@ class MetaWorldAgent(TDMPC2):
         seqs[:, 1:] += cfg.expert_traj_std * self._randn(cfg.horizon, cfg.expert_trajs - 1,
                                                          self.action_dim)
         return seqs.clamp_(-1, 1)
+
+    def _plan_penalty(self, actions: torch.Tensor) -> torch.Tensor | None:
+        """c · mean_t ‖a_t − a_ref‖² for each candidate sequence (H, n, A) → (n,)."""
+        coef, ref = self.cfg.mpc_ref_coef, self._reference
+        if coef == 0 or ref is None:
+            return None
+        a_ref = torch.as_tensor(ref.a_ref, device=actions.device)
+        return coef * (actions.float() - a_ref).pow(2).sum(-1).mean(0)
 
     def _guided_action(self, obs: np.ndarray, ref: Reference, deterministic: bool) -> np.ndarray:
         self._reference = ref

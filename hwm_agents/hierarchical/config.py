@@ -5,6 +5,7 @@ those are the defaults here where TD-MPC2's differ (lr 3e-4, γ from the episode
 ablations of §4.3 are config values: `planner="uniform"` (no semantic planning), `alpha=1.0`
 (no state-aware gate), `guidance_coef=0.0` (no expert guidance of the policy prior), and
 `mppi_guidance=False` / `seed_guidance=False` for the other two uses of the fused experts.
+`mpc_ref_coef` > 0 adds a fourth: a_ref's distance in MPPI's objective (off by default).
 """
 
 from __future__ import annotations
@@ -50,6 +51,9 @@ class MetaWorldConfig(TDMPC2Config):
     mppi_guidance: bool = True
     expert_trajs: int = 8  # MPPI candidates from the fused experts (the first exactly a_ref)
     expert_traj_std: float = 0.1  # noise on the other expert candidates
+    # c of the MPC objective's −c·mean_t ‖a_t − a_ref‖² (the paper's "a_ref is incorporated into
+    # the optimization objective", read as MPPI's); 0: off, the paper's λ then acts on π only
+    mpc_ref_coef: float = 0.0
     seed_guidance: bool = True
     # std of the noise on a_ref in the seed phase. Small, because the experts act in a narrow band
     # (stand: 0.3 of the joint range): held 300 steps on HWM-Stand, a_ref + N(0, σ²) stays up
@@ -63,7 +67,8 @@ class MetaWorldConfig(TDMPC2Config):
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{key} must be > 0, got {value}")
-        for key in ("guidance_coef", "gate_entropy_coef", "expert_traj_std", "seed_noise"):
+        for key in ("guidance_coef", "gate_entropy_coef", "expert_traj_std", "seed_noise",
+                    "mpc_ref_coef"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{key} must be >= 0, got {value}")

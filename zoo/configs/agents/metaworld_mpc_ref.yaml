@@ -1,0 +1,17 @@
+# A variant of the MetaWorld agent, not a paper ablation: a_ref also enters MPPI's objective,
+# which pays mpc_ref_coef · mean_t ‖a_t − a_ref‖² (the paper's "a_ref is incorporated into the
+# optimization objective", read as the planner's). Why: on the door, the critic of the default
+# agent ranks the exact a_ref candidate near the bottom of MPPI's 128 (median rank 118 at 47.5k
+# steps), so it acts far from experts whose composition alone scores ~10x more; evaluated at act
+# time on the seed-0 checkpoint at 50k, c = 1 raised its return from 4.7 to 82.1 (3 episodes).
+# Everything else as zoo/configs/agents/metaworld.yaml.
+agent: metaworld
+default:
+  model_size: 5M
+  planning: faithful
+  mpc_ref_coef: 1.0
+stand: {}
+walk: {}
+run: {}
+reach: {}
+door: {}
