@@ -3,7 +3,8 @@
 # optimization objective", read as the planner's). Why: on the door, the critic of the default
 # agent ranks the exact a_ref candidate near the bottom of MPPI's 128 (median rank 118 at 47.5k
 # steps), so it acts far from experts whose composition alone scores ~10x more; evaluated at act
-# time on the seed-0 checkpoint at 50k, c = 1 raised its return from 4.7 to 82.1 (3 episodes).
+# time on the seed-0 checkpoint at 50k (3 episodes each), c = 0 / 0.3 / 1 / 3 / 10 gave
+# 4.7 / 26.5 / 82.1 / 54.5 / 57.6 (c = 10 acts with a_ref exactly).
 # Everything else as zoo/configs/agents/metaworld.yaml.
 agent: metaworld
 default:
