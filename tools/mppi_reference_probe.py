@@ -1,0 +1,100 @@
+"""Where a trained MetaWorld agent's MPPI puts a_ref, and what a_ref in its objective would do.
+
+On a checkpoint, over seeded evaluation episodes (the leaderboard's seeds), this reports:
+1. the rank of the exact a_ref candidate among MPPI's samples by the model's value estimate,
+   how often it is an elite, and the distance ‖a − a_ref‖ of the action taken;
+2. a_ref alone, with the run's learned gate (no TD-MPC2 at act time);
+3. the evaluation return with `mpc_ref_coef` = c at act time, for each `--coefs` value.
+
+    python tools/mppi_reference_probe.py zoo/results/reference/door/metaworld/door/seed0 \
+        --env HWM-Door-v0 --episodes 3 --coefs 0 0.3 1 3 10
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import hwm_envs  # noqa: F401
+from hwm_agents.common.evaluation import run_episodes
+from hwm_agents.hierarchical import MetaWorldAgent
+from hwm_zoo.train import EVAL_SEED
+
+
+def candidate_ranks(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
+    values: list[torch.Tensor] = []
+    estimate = agent._value
+
+    def spy(*args: torch.Tensor) -> torch.Tensor:
+        value = estimate(*args)
+        values.append(value.float())
+        return value
+
+    agent._value = spy
+    agent.bind(env)
+    exact = agent.cfg.num_pi_trajs  # the first expert candidate is a_ref itself
+    ranks, distances = [], []
+    for k in range(episodes):
+        obs, _ = env.reset(seed=EVAL_SEED + k)
+        agent.reset()
+        done = False
+        while not done:
+            values.clear()
+            ref = agent.fuse(agent._acting_guide, obs)
+            action = agent._guided_action(obs, ref, deterministic=True)
+            order = torch.argsort(values[-1], descending=True)
+            ranks.append(int((order == exact).nonzero()[0]) + 1)
+            distances.append(float(np.linalg.norm(action - ref.a_ref)))
+            obs, _, terminated, truncated, _ = env.step(agent.rescaler.to_env(action))
+            done = terminated or truncated
+    agent._value = estimate
+    ranks_arr = np.array(ranks)
+    print(f"a_ref's rank among MPPI's {agent.cfg.num_samples} candidates (last iteration): "
+          f"median {np.median(ranks_arr):.0f}, an elite (top {agent.cfg.num_elites}) in "
+          f"{np.mean(ranks_arr <= agent.cfg.num_elites):.0%} of {len(ranks)} steps; "
+          f"‖a − a_ref‖ mean {np.mean(distances):.2f}")
+
+
+def reference_alone(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
+    agent.bind(env)
+    gates = []
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        ref = agent.fuse(agent._acting_guide, obs)
+        gates.append(ref.p)
+        return agent.rescaler.to_env(ref.a_ref)
+
+    result = run_episodes(env, act, episodes, EVAL_SEED, reset=agent.reset)
+    p = dict(zip(agent.expert_names, np.mean(gates, 0).round(2).tolist(), strict=True))
+    print(f"a_ref alone (learned gate, α {agent.cfg.alpha}): return {result.mean_return:.1f} ± "
+          f"{result.std_return:.1f}, length {np.mean(result.lengths):.0f}; mean p {p}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("job", type=Path, help="a job folder holding checkpoint.*")
+    parser.add_argument("--env", default="HWM-Door-v0")
+    parser.add_argument("--episodes", type=int, default=3)
+    parser.add_argument("--coefs", nargs="*", type=float, default=[0.0, 1.0])
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    agent = MetaWorldAgent.load(args.job / "checkpoint", gym.make(args.env))
+    print(f"{args.job}: {agent.num_timesteps} steps")
+    candidate_ranks(agent, gym.make(args.env), args.episodes)
+    reference_alone(agent, gym.make(args.env), args.episodes)
+    config = agent.cfg
+    for coef in args.coefs:
+        agent.cfg = dataclasses.replace(config, mpc_ref_coef=coef)
+        result = agent.evaluate(gym.make(args.env), args.episodes, seed=EVAL_SEED)
+        print(f"mpc_ref_coef {coef:g}: return {result.mean_return:.1f} ± {result.std_return:.1f}, "
+              f"length {np.mean(result.lengths):.0f}", flush=True)
+    agent.cfg = config
+
+
+if __name__ == "__main__":
+    main()
