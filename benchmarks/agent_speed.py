@@ -97,8 +97,10 @@ def flops(shapes: Counter[Shape]) -> float:
 
 def gemm_seconds(shapes: Counter[Shape], dtype: torch.dtype, repeats: int = 3) -> float:
     """Seconds for plain torch.mm over `shapes` (best of `repeats`)."""
-    mats = [(torch.randn(m, k, dtype=dtype), torch.randn(k, n, dtype=dtype), count)
-            for (m, k, n), count in shapes.items()]
+    mats = [
+        (torch.randn(m, k, dtype=dtype), torch.randn(k, n, dtype=dtype), count)
+        for (m, k, n), count in shapes.items()
+    ]
     best = float("inf")
     for _ in range(repeats + 1):
         start = time.perf_counter()
@@ -144,12 +146,18 @@ def measure(size: str, planning: str, bf16: bool, steps: int, seed_rows: int) ->
     p_gemm, u_gemm = gemm_seconds(p_shapes, dtype), gemm_seconds(u_shapes, dtype)
     total = plan_s + update_s + env_s
     return {
-        "model": size, "planning": planning, "precision": "bf16" if bf16 else "fp32",
-        "samples": agent.cfg.num_samples, "iterations": agent.cfg.iterations,
+        "model": size,
+        "planning": planning,
+        "precision": "bf16" if bf16 else "fp32",
+        "samples": agent.cfg.num_samples,
+        "iterations": agent.cfg.iterations,
         "params_M": round(sum(p.numel() for p in agent.model.parameters()) / 1e6, 2),
-        "plan_ms": round(plan_s * 1e3, 1), "update_ms": round(update_s * 1e3, 1),
-        "env_ms": round(env_s * 1e3, 2), "steps_per_s": round(1 / total, 2),
-        "plan_gflop": round(p_flops / 1e9, 2), "update_gflop": round(u_flops / 1e9, 2),
+        "plan_ms": round(plan_s * 1e3, 1),
+        "update_ms": round(update_s * 1e3, 1),
+        "env_ms": round(env_s * 1e3, 2),
+        "steps_per_s": round(1 / total, 2),
+        "plan_gflop": round(p_flops / 1e9, 2),
+        "update_gflop": round(u_flops / 1e9, 2),
         "gemm_gflops": round((p_flops + u_flops) / (p_gemm + u_gemm) / 1e9, 1),
         "achieved_gflops": round((p_flops + u_flops) / (plan_s + update_s) / 1e9, 1),
         "plan_roofline": round(p_gemm / plan_s, 3),
@@ -158,9 +166,21 @@ def measure(size: str, planning: str, bf16: bool, steps: int, seed_rows: int) ->
     }
 
 
-COLUMNS = ("model", "planning", "precision", "plan_ms", "update_ms", "steps_per_s", "plan_gflop",
-           "update_gflop", "achieved_gflops", "gemm_gflops", "plan_roofline", "update_roofline",
-           "roofline")
+COLUMNS = (
+    "model",
+    "planning",
+    "precision",
+    "plan_ms",
+    "update_ms",
+    "steps_per_s",
+    "plan_gflop",
+    "update_gflop",
+    "achieved_gflops",
+    "gemm_gflops",
+    "plan_roofline",
+    "update_roofline",
+    "roofline",
+)
 
 
 def main() -> None:
@@ -183,8 +203,11 @@ def main() -> None:
                 print(" | ".join(str(row[c]) for c in COLUMNS), flush=True)
     if args.out:
         with open(args.out, "w") as f:
-            json.dump({"threads": args.threads, "steps": args.steps, "rows": rows,
-                       **provenance()}, f, indent=1)
+            json.dump(
+                {"threads": args.threads, "steps": args.steps, "rows": rows, **provenance()},
+                f,
+                indent=1,
+            )
 
 
 if __name__ == "__main__":

@@ -53,11 +53,15 @@ def count_matmuls(agent: DreamerV3) -> Iterator[Counter]:
         x = inputs[0]
         key = (x.numel() // x.shape[-1], module.in_features, module.out_features)
         gemms = 1
-        if torch.is_grad_enabled() and output.requires_grad and not (
-                phase["name"] == "behavior" and module in cont_head):
+        if (
+            torch.is_grad_enabled()
+            and output.requires_grad
+            and not (phase["name"] == "behavior" and module in cont_head)
+        ):
             gemms += int(x.requires_grad)  # grad w.r.t. the input
             if module in trained.get(phase["name"], ()) or (
-                    phase["name"] == "behavior" and module in critic and not x.requires_grad):
+                phase["name"] == "behavior" and module in critic and not x.requires_grad
+            ):
                 gemms += 1  # grad w.r.t. the weight (only for the module this phase trains)
         shapes[key] += gemms
 
@@ -68,10 +72,15 @@ def count_matmuls(agent: DreamerV3) -> Iterator[Counter]:
                 return method(*args, **kwargs)
             finally:
                 phase["name"] = ""
+
         return run
 
-    modules = [m for net in (agent.model, agent.actor, agent.critic, agent.slow_critic)
-               for m in net.modules() if isinstance(m, nn.Linear)]
+    modules = [
+        m
+        for net in (agent.model, agent.actor, agent.critic, agent.slow_critic)
+        for m in net.modules()
+        if isinstance(m, nn.Linear)
+    ]
     handles = [m.register_forward_hook(hook) for m in modules]
     agent._world_model_loss = wrap("model", agent._world_model_loss)
     agent._behavior_losses = wrap("behavior", agent._behavior_losses)
@@ -104,14 +113,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--bf16", action="store_true")
-    parser.add_argument("--out", nargs="?", const=RESULTS, type=Path,
-                        help="write the results as JSON (default: results/dreamer_speed.json)")
+    parser.add_argument(
+        "--out",
+        nargs="?",
+        const=RESULTS,
+        type=Path,
+        help="write the results as JSON (default: results/dreamer_speed.json)",
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
 
     env = gym.make("HWM-Walk-v0")
-    agent = DreamerV3(env, preset=args.preset, device=args.device, bf16=args.bf16,
-                      threads=args.threads)
+    agent = DreamerV3(
+        env, preset=args.preset, device=args.device, bf16=args.bf16, threads=args.threads
+    )
     cfg = agent.cfg
     start = time.perf_counter()
     agent.learn(cfg.prefill_steps)
@@ -136,22 +151,33 @@ def main(argv: list[str] | None = None) -> int:
     with count_matmuls(agent) as shapes:
         agent.update()
     flops = sum(2 * r * i * o * n for (r, i, o), n in shapes.items())
-    gemm_s = sum(n * gemm_seconds(r, i, o, repeats=7) for (r, i, o), n in shapes.items()) \
-        if agent.device.type == "cpu" else float("nan")
+    gemm_s = (
+        sum(n * gemm_seconds(r, i, o, repeats=7) for (r, i, o), n in shapes.items())
+        if agent.device.type == "cpu"
+        else float("nan")
+    )
 
-    params = sum(p.numel() for m in (agent.model, agent.actor, agent.critic)
-                 for p in m.parameters())
+    params = sum(
+        p.numel() for m in (agent.model, agent.actor, agent.critic) for p in m.parameters()
+    )
     report = {
         "env": "HWM-Walk-v0",
         "preset": cfg.preset,
-        "config": {"deter": cfg.deter, "units": cfg.units, "latents": f"{cfg.stoch}x{cfg.classes}",
-                   "layers": cfg.layers, "batch": f"{cfg.batch_size}x{cfg.seq_len}",
-                   "imag_starts": cfg.imag_starts, "imag_horizon": cfg.imag_horizon,
-                   "train_ratio": cfg.train_ratio, "bf16": cfg.bf16},
+        "config": {
+            "deter": cfg.deter,
+            "units": cfg.units,
+            "latents": f"{cfg.stoch}x{cfg.classes}",
+            "layers": cfg.layers,
+            "batch": f"{cfg.batch_size}x{cfg.seq_len}",
+            "imag_starts": cfg.imag_starts,
+            "imag_horizon": cfg.imag_horizon,
+            "train_ratio": cfg.train_ratio,
+            "bf16": cfg.bf16,
+        },
         "params_millions": params / 1e6,
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
-                   f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
-                   f"device {agent.device}",
+        f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
+        f"device {agent.device}",
         "prefill_env_steps_per_s": cfg.prefill_steps / prefill_s,
         "train_env_steps_per_s": args.steps / train_s,
         "train_updates": train_updates,
@@ -165,18 +191,26 @@ def main(argv: list[str] | None = None) -> int:
         "hours_per_100k_env_steps": 1e5 / (args.steps / train_s) / 3600,
     }
     rows = [
-        ("preset", f"{cfg.preset} ({params / 1e6:.2f}M params, deter {cfg.deter}, "
-                   f"units {cfg.units}, {cfg.stoch}x{cfg.classes} latents)"),
+        (
+            "preset",
+            f"{cfg.preset} ({params / 1e6:.2f}M params, deter {cfg.deter}, "
+            f"units {cfg.units}, {cfg.stoch}x{cfg.classes} latents)",
+        ),
         ("train_ratio", f"{cfg.train_ratio:g} ({agent.updates_per_step:.3g} updates / env step)"),
         ("machine", report["machine"]),
         ("prefill (random) env steps/s", f"{report['prefill_env_steps_per_s']:.0f}"),
-        ("training env steps/s", f"{report['train_env_steps_per_s']:.2f} "
-                                 f"({train_updates} updates in {args.steps} steps)"),
+        (
+            "training env steps/s",
+            f"{report['train_env_steps_per_s']:.2f} "
+            f"({train_updates} updates in {args.steps} steps)",
+        ),
         ("ms per update", f"{report['update_ms']:.0f} (median of {args.updates})"),
         ("GFLOP per update", f"{report['gflop_per_update']:.1f}"),
         ("achieved GFLOP/s", f"{report['achieved_gflops']:.1f}"),
-        ("same GEMMs alone", f"{report['gemm_only_ms']:.0f} ms = "
-                             f"{report['gemm_gflops']:.1f} GFLOP/s"),
+        (
+            "same GEMMs alone",
+            f"{report['gemm_only_ms']:.0f} ms = {report['gemm_gflops']:.1f} GFLOP/s",
+        ),
         ("matmul efficiency", f"{100 * report['matmul_efficiency']:.0f}%"),
         ("hours per 100k env steps", f"{report['hours_per_100k_env_steps']:.1f}"),
     ]

@@ -48,10 +48,24 @@ def workload(mode: str, env_id: str, steps: int) -> None:
 def count(mode: str, env_id: str, steps: int) -> int:
     with tempfile.NamedTemporaryFile(suffix=".callgrind") as out:
         result = subprocess.run(
-            ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out.name}", sys.executable,
-             __file__, "--workload", mode, "--task", env_id, "--steps", str(steps)],
-            capture_output=True, text=True, check=True,
-            env={**os.environ, "PYTHONHASHSEED": "0", "OMP_NUM_THREADS": "1"})
+            [
+                "valgrind",
+                "--tool=callgrind",
+                f"--callgrind-out-file={out.name}",
+                sys.executable,
+                __file__,
+                "--workload",
+                mode,
+                "--task",
+                env_id,
+                "--steps",
+                str(steps),
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, "PYTHONHASHSEED": "0", "OMP_NUM_THREADS": "1"},
+        )
     match = re.search(r"Collected : (\d+)", result.stderr)
     if match is None:
         raise RuntimeError(f"no instruction count in valgrind's output:\n{result.stderr[-2000:]}")
@@ -62,21 +76,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--task", default="HWM-Walk-v0")
     parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--workload", choices=["none", "raw", "env", "reference"],
-                        help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--workload", choices=["none", "raw", "env", "reference"], help=argparse.SUPPRESS
+    )
     args = parser.parse_args()
     if args.workload:
         workload(args.workload, args.task, args.steps)
         return
     if shutil.which("valgrind") is None:
         sys.exit("valgrind is not installed (apt install valgrind)")
-    base, raw, env, ref = (count(m, args.task, args.steps)
-                           for m in ("none", "raw", "env", "reference"))
+    base, raw, env, ref = (
+        count(m, args.task, args.steps) for m in ("none", "raw", "env", "reference")
+    )
     per_raw, per_env, per_ref = ((n - base) / args.steps for n in (raw, env, ref))
-    print(f"{args.task}, zero actions, {args.steps} steps: bare physics {per_raw / 1e6:.3f} M "
-          f"instructions/step, env {per_env / 1e6:.3f} M (env over physics "
-          f"{100 * (per_env / per_raw - 1):+.1f}%); Humanoid-v5 env {per_ref / 1e6:.3f} M "
-          f"({per_ref / per_env:.2f}x the HWM env's)")
+    print(
+        f"{args.task}, zero actions, {args.steps} steps: bare physics {per_raw / 1e6:.3f} M "
+        f"instructions/step, env {per_env / 1e6:.3f} M (env over physics "
+        f"{100 * (per_env / per_raw - 1):+.1f}%); Humanoid-v5 env {per_ref / 1e6:.3f} M "
+        f"({per_ref / per_env:.2f}x the HWM env's)"
+    )
 
 
 if __name__ == "__main__":

@@ -101,22 +101,34 @@ def main() -> None:
         for env_id in args.tasks:
             t = blocks(env_id, mode, args.steps, args.block)
             env_rate, raw_rate, ref_rate = (args.steps / t[k] for k in ("env", "raw", "ref"))
-            rows.append({"task": env_id, "actions": mode, "env_steps_per_s": round(env_rate),
-                         "raw_physics_steps_per_s": round(raw_rate),
-                         "humanoid_v5_steps_per_s": round(ref_rate),
-                         "env_overhead_vs_raw": round(t["env"] / t["raw"] - 1, 3),
-                         "env_vs_humanoid_v5": round(env_rate / ref_rate, 2)})
+            rows.append(
+                {
+                    "task": env_id,
+                    "actions": mode,
+                    "env_steps_per_s": round(env_rate),
+                    "raw_physics_steps_per_s": round(raw_rate),
+                    "humanoid_v5_steps_per_s": round(ref_rate),
+                    "env_overhead_vs_raw": round(t["env"] / t["raw"] - 1, 3),
+                    "env_vs_humanoid_v5": round(env_rate / ref_rate, 2),
+                }
+            )
 
-    print(f"# env speed: {platform.machine()}, {os.cpu_count()} cores, mujoco "
-          f"{mujoco.__version__}, gymnasium {gym.__version__}, {args.steps} steps in blocks of "
-          f"{args.block}")
-    print("| task | actions | env steps/s | raw mj_step x10 /s | env cost over raw | "
-          "Humanoid-v5 steps/s | env / Humanoid-v5 |")
+    print(
+        f"# env speed: {platform.machine()}, {os.cpu_count()} cores, mujoco "
+        f"{mujoco.__version__}, gymnasium {gym.__version__}, {args.steps} steps in blocks of "
+        f"{args.block}"
+    )
+    print(
+        "| task | actions | env steps/s | raw mj_step x10 /s | env cost over raw | "
+        "Humanoid-v5 steps/s | env / Humanoid-v5 |"
+    )
     print("|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['task']} | {r['actions']} | {r['env_steps_per_s']} | "
-              f"{r['raw_physics_steps_per_s']} | {100 * r['env_overhead_vs_raw']:+.0f}% | "
-              f"{r['humanoid_v5_steps_per_s']} | {r['env_vs_humanoid_v5']:.2f}x |")
+        print(
+            f"| {r['task']} | {r['actions']} | {r['env_steps_per_s']} | "
+            f"{r['raw_physics_steps_per_s']} | {100 * r['env_overhead_vs_raw']:+.0f}% | "
+            f"{r['humanoid_v5_steps_per_s']} | {r['env_vs_humanoid_v5']:.2f}x |"
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)

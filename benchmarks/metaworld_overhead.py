@@ -23,8 +23,14 @@ from hwm_agents.common.provenance import provenance
 from hwm_agents.hierarchical import MetaWorldAgent
 from hwm_agents.tdmpc2 import TDMPC2
 
-CONFIG = {"model_size": "1M", "planning": "cpu", "seed_steps": 300, "pretrain_updates": 10,
-          "lr": 1e-3, "discount": 0.99}
+CONFIG = {
+    "model_size": "1M",
+    "planning": "cpu",
+    "seed_steps": 300,
+    "pretrain_updates": 10,
+    "lr": 1e-3,
+    "discount": 0.99,
+}
 
 
 def seconds_per_step(agent: TDMPC2, steps: int) -> float:
@@ -41,9 +47,12 @@ def main() -> None:
     parser.add_argument("--out", help="write the result as JSON here")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    agents = {"tdmpc2": TDMPC2(gym.make("HWM-Door-v0"), **CONFIG, threads=args.threads),
-              "metaworld": MetaWorldAgent(gym.make("HWM-Door-v0"), **CONFIG,
-                                          threads=args.threads, planner="embedding")}
+    agents = {
+        "tdmpc2": TDMPC2(gym.make("HWM-Door-v0"), **CONFIG, threads=args.threads),
+        "metaworld": MetaWorldAgent(
+            gym.make("HWM-Door-v0"), **CONFIG, threads=args.threads, planner="embedding"
+        ),
+    }
     for agent in agents.values():
         agent.learn(CONFIG["seed_steps"] + 5)  # seed phase, pretraining, warm-up
     times: dict[str, list[float]] = {name: [] for name in agents}
@@ -52,17 +61,24 @@ def main() -> None:
             times[name].append(seconds_per_step(agent, args.steps))
     best = {name: min(values) for name, values in times.items()}
     result = {
-        "config": CONFIG, "env": "HWM-Door-v0", "threads": args.threads,
+        "config": CONFIG,
+        "env": "HWM-Door-v0",
+        "threads": args.threads,
         "experts": list(agents["metaworld"].expert_names),
         "ms_per_step": {name: round(1000 * v, 2) for name, v in best.items()},
         "steps_per_s": {name: round(1 / v, 2) for name, v in best.items()},
         "overhead_ratio": round(best["metaworld"] / best["tdmpc2"], 3),
-        "all_rounds_ms": {name: [round(1000 * v, 2) for v in values]
-                          for name, values in times.items()},
+        "all_rounds_ms": {
+            name: [round(1000 * v, 2) for v in values] for name, values in times.items()
+        },
         **provenance(),
     }
-    print(json.dumps({k: result[k] for k in ("experts", "ms_per_step", "steps_per_s",
-                                             "overhead_ratio")}, indent=1))
+    print(
+        json.dumps(
+            {k: result[k] for k in ("experts", "ms_per_step", "steps_per_s", "overhead_ratio")},
+            indent=1,
+        )
+    )
     if args.out:
         with open(args.out, "w") as f:
             json.dump(result, f, indent=1)

@@ -59,14 +59,21 @@ def main() -> None:
     parser.add_argument("--out", help="write the result as JSON here")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    agent = TDMPC2(gym.make("HWM-Stand-v0"), model_size="1M", planning="cpu", seed_steps=600,
-                   pretrain_updates=0, threads=args.threads)
+    agent = TDMPC2(
+        gym.make("HWM-Stand-v0"),
+        model_size="1M",
+        planning="cpu",
+        seed_steps=600,
+        pretrain_updates=0,
+        threads=args.threads,
+    )
     agent.learn(600)
     cfg = agent.cfg
     rows = cfg.batch_size * (cfg.horizon + 1)
-    shapes = {"mlp (B·(H+1), hidden)": (rows, cfg.mlp_dim),
-              "Q ensemble (members, B·H, hidden)": (cfg.num_q, cfg.batch_size * cfg.horizon,
-                                                    cfg.mlp_dim)}
+    shapes = {
+        "mlp (B·(H+1), hidden)": (rows, cfg.mlp_dim),
+        "Q ensemble (members, B·H, hidden)": (cfg.num_q, cfg.batch_size * cfg.horizon, cfg.mlp_dim),
+    }
     updates: dict[str, list[float]] = {name: [] for name in KERNELS}
     kernels: dict[str, dict[str, list[float]]] = {s: {n: [] for n in KERNELS} for s in shapes}
     for _ in range(args.rounds):
@@ -76,14 +83,20 @@ def main() -> None:
                 kernels[label][name].append(kernel_ms(mish, shape))
     best = {name: min(values) for name, values in updates.items()}
     result = {
-        "env": "HWM-Stand-v0", "model_size": "1M", "threads": args.threads,
-        "batch": cfg.batch_size, "horizon": cfg.horizon,
+        "env": "HWM-Stand-v0",
+        "model_size": "1M",
+        "threads": args.threads,
+        "batch": cfg.batch_size,
+        "horizon": cfg.horizon,
         "update_ms": {name: round(v, 1) for name, v in best.items()},
         "update_ratio_ours_over_torch": round(best["ours"] / best["torch"], 3),
-        "kernel_fwd_bwd_ms": {label: {name: round(min(v), 3) for name, v in by_name.items()}
-                              for label, by_name in kernels.items()},
-        "all_rounds_update_ms": {name: [round(v, 1) for v in values]
-                                 for name, values in updates.items()},
+        "kernel_fwd_bwd_ms": {
+            label: {name: round(min(v), 3) for name, v in by_name.items()}
+            for label, by_name in kernels.items()
+        },
+        "all_rounds_update_ms": {
+            name: [round(v, 1) for v in values] for name, values in updates.items()
+        },
         "provenance": provenance(),
     }
     text = json.dumps(result, indent=1)

@@ -13,9 +13,13 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-_LAZY = {"TDMPC2": "hwm_agents.tdmpc2", "DreamerV3": "hwm_agents.dreamer",
-         "SB3PPO": "hwm_agents.sb3", "SB3SAC": "hwm_agents.sb3",
-         "MetaWorldAgent": "hwm_agents.hierarchical"}
+_LAZY = {
+    "TDMPC2": "hwm_agents.tdmpc2",
+    "DreamerV3": "hwm_agents.dreamer",
+    "SB3PPO": "hwm_agents.sb3",
+    "SB3SAC": "hwm_agents.sb3",
+    "MetaWorldAgent": "hwm_agents.hierarchical",
+}
 __all__ = sorted(_LAZY)
 
 

@@ -17,7 +17,12 @@ __all__ = ["ENV_IDS", "make_task_env"]
 
 for _env_id, (_task, _bar) in ENV_IDS.items():
     if _env_id not in registry:
-        register(id=_env_id, entry_point="hwm_envs.registration:make_task_env",
-                 kwargs={"task_name": _task}, max_episode_steps=1000, reward_threshold=_bar,
-                 # The passive checker costs a few us per step; tests run check_env instead.
-                 disable_env_checker=True)
+        register(
+            id=_env_id,
+            entry_point="hwm_envs.registration:make_task_env",
+            kwargs={"task_name": _task},
+            max_episode_steps=1000,
+            reward_threshold=_bar,
+            # The passive checker costs a few us per step; tests run check_env instead.
+            disable_env_checker=True,
+        )

@@ -21,8 +21,11 @@ FRAME_SKIP = 10  # 10 x 2 ms physics steps per action: 50 Hz control, as Humanoi
 INSTRUCTION_MODES = ("default", "paraphrase")
 # MuJoCo warnings that mean the simulation blew up: NaN, inf or > 1e10 in qpos, qvel or qacc
 # (MuJoCo then resets the state itself).
-_FATAL_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
-                   mujoco.mjtWarning.mjWARN_BADQVEL)
+_FATAL_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
 _FATAL_WARNING_IDS = tuple(int(w) for w in _FATAL_WARNINGS)
 
 
@@ -47,15 +50,24 @@ class HWMEnv(MujocoEnv):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 50}
 
-    def __init__(self, task: Task, *, action_map: str = "keyframe",
-                 instruction_mode: str = "default", reset_noise_scale: float = 0.01,
-                 render_mode: str | None = None, width: int = 480, height: int = 360,
-                 camera_name: str = "track") -> None:
+    def __init__(
+        self,
+        task: Task,
+        *,
+        action_map: str = "keyframe",
+        instruction_mode: str = "default",
+        reset_noise_scale: float = 0.01,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 360,
+        camera_name: str = "track",
+    ) -> None:
         if not isinstance(task, Task):
             raise TypeError(f"task must be a hwm_envs Task, got {type(task).__name__}")
         if instruction_mode not in INSTRUCTION_MODES:
-            raise ValueError(f"instruction_mode must be one of {INSTRUCTION_MODES}, "
-                             f"got {instruction_mode!r}")
+            raise ValueError(
+                f"instruction_mode must be one of {INSTRUCTION_MODES}, got {instruction_mode!r}"
+            )
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if not reset_noise_scale >= 0:
@@ -72,9 +84,15 @@ class HWMEnv(MujocoEnv):
             self.obs_layout[name] = slice(start, start + size)
             start += size
         observation_space = spaces.Box(-np.inf, np.inf, shape=(start,), dtype=np.float32)
-        super().__init__(str(ASSETS / task.scene), FRAME_SKIP, observation_space,
-                         render_mode=render_mode, width=width, height=height,
-                         camera_name=camera_name if render_mode else None)
+        super().__init__(
+            str(ASSETS / task.scene),
+            FRAME_SKIP,
+            observation_space,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+            camera_name=camera_name if render_mode else None,
+        )
         if render_mode is None:
             self.mujoco_renderer.close()
             self.mujoco_renderer = None  # HumanoidBench creates one anyway; we do not.
@@ -89,8 +107,9 @@ class HWMEnv(MujocoEnv):
 
     # --- Gymnasium API -------------------------------------------------------------------------
 
-    def reset(self, *, seed: int | None = None,
-              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         instruction = None
         if options is not None:
             if not isinstance(options, dict):
@@ -99,10 +118,12 @@ class HWMEnv(MujocoEnv):
             if unknown:
                 raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: instruction")
             instruction = options.get("instruction")
-            if instruction is not None and (not isinstance(instruction, str)
-                                            or not instruction.strip()):
-                raise ValueError(f"options['instruction'] must be a non-empty string, "
-                                 f"got {instruction!r}")
+            if instruction is not None and (
+                not isinstance(instruction, str) or not instruction.strip()
+            ):
+                raise ValueError(
+                    f"options['instruction'] must be a non-empty string, got {instruction!r}"
+                )
         obs, info = super().reset(seed=seed)
         if instruction is not None:
             self.instruction = instruction
@@ -136,8 +157,11 @@ class HWMEnv(MujocoEnv):
         mujoco.mj_step(self.model, self.data, nstep=FRAME_SKIP)
         error = self._physics_error()
         if error is not None:
-            info = {"physics_error": error, "instruction": self.instruction,
-                    "is_success": bool(self._episode_return >= self.success_bar)}
+            info = {
+                "physics_error": error,
+                "instruction": self.instruction,
+                "is_success": bool(self._episode_return >= self.success_bar),
+            }
             return self._last_obs.copy(), 0.0, True, False, info
         self._update_derived()
         obs = self._observation()
@@ -163,8 +187,10 @@ class HWMEnv(MujocoEnv):
         reward and observation read from it."""
         qpos, qvel = np.asarray(qpos, dtype=np.float64), np.asarray(qvel, dtype=np.float64)
         if qpos.shape != (self.model.nq,) or qvel.shape != (self.model.nv,):
-            raise ValueError(f"set_state needs qpos of shape ({self.model.nq},) and qvel of "
-                             f"shape ({self.model.nv},), got {qpos.shape} and {qvel.shape}")
+            raise ValueError(
+                f"set_state needs qpos of shape ({self.model.nq},) and qvel of "
+                f"shape ({self.model.nv},), got {qpos.shape} and {qvel.shape}"
+            )
         if not (np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))):
             raise ValueError("set_state needs finite qpos and qvel")
         super().set_state(qpos, qvel)
@@ -214,8 +240,11 @@ class HWMEnv(MujocoEnv):
             # No separate finiteness check: MuJoCo's mj_checkPos/Vel/Acc run every substep and
             # raise exactly these warnings for NaN, inf or values beyond 1e10.
             return None
-        raised = [w.name for w, now, before in zip(_FATAL_WARNINGS, counts, self._warning_counts,
-                                                   strict=True) if now > before]
+        raised = [
+            w.name
+            for w, now, before in zip(_FATAL_WARNINGS, counts, self._warning_counts, strict=True)
+            if now > before
+        ]
         self._warning_counts = counts  # (counts also fall when someone resets the MjData)
         if not raised:
             return None

@@ -31,14 +31,17 @@ def main(argv: list[str] | None = None) -> int:
     for env_id in hwm_envs.ENV_IDS:
         env = gym.make(env_id, render_mode="rgb_array", width=480, height=360)
         start = time.perf_counter()
-        summary = record_episode(env, os.path.join(args.out, f"{env_id}.mp4"),
-                                 max_steps=args.steps, seed=args.seed)
+        summary = record_episode(
+            env, os.path.join(args.out, f"{env_id}.mp4"), max_steps=args.steps, seed=args.seed
+        )
         base = env.unwrapped
-        print(f"{env_id:14s} obs {base.observation_space.shape[0]:3d} "
-              f"({', '.join(f'{k}:{v.stop - v.start}' for k, v in base.obs_layout.items())}) "
-              f"| zero-action return {summary['return']:8.1f} over {summary['length']:4d} steps "
-              f"(bar {base.success_bar:.0f}) | {summary['path']} "
-              f"({time.perf_counter() - start:.1f}s) | \"{base.instruction}\"")
+        print(
+            f"{env_id:14s} obs {base.observation_space.shape[0]:3d} "
+            f"({', '.join(f'{k}:{v.stop - v.start}' for k, v in base.obs_layout.items())}) "
+            f"| zero-action return {summary['return']:8.1f} over {summary['length']:4d} steps "
+            f"(bar {base.success_bar:.0f}) | {summary['path']} "
+            f'({time.perf_counter() - start:.1f}s) | "{base.instruction}"'
+        )
         env.close()
     return 0
 

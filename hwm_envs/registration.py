@@ -14,8 +14,13 @@ from hwm_envs.tasks.reach import Reach
 from hwm_envs.tasks.stand import Stand
 from hwm_envs.tasks.walk import Run, Walk
 
-TASKS: dict[str, type[Task]] = {"stand": Stand, "walk": Walk, "run": Run, "reach": Reach,
-                                "door": Door}
+TASKS: dict[str, type[Task]] = {
+    "stand": Stand,
+    "walk": Walk,
+    "run": Run,
+    "reach": Reach,
+    "door": Door,
+}
 ENV_IDS: dict[str, tuple[str, float]] = {
     f"HWM-{name.capitalize()}-v0": (name, cls.success_bar) for name, cls in TASKS.items()
 }
@@ -35,9 +40,11 @@ def make_task_env(task_name: str, **kwargs: Any) -> HWMEnv:
     task_params = frozenset(inspect.signature(task_cls.__init__).parameters) - {"self"}
     unknown = set(kwargs) - _ENV_KWARGS - task_params
     if unknown:
-        raise TypeError(f"HWM-{task_name.capitalize()}-v0 got unknown keyword argument(s) "
-                        f"{sorted(unknown)}; env keywords: {sorted(_ENV_KWARGS)}, task keywords: "
-                        f"{sorted(task_params)}")
+        raise TypeError(
+            f"HWM-{task_name.capitalize()}-v0 got unknown keyword argument(s) "
+            f"{sorted(unknown)}; env keywords: {sorted(_ENV_KWARGS)}, task keywords: "
+            f"{sorted(task_params)}"
+        )
     env_kwargs = {k: v for k, v in kwargs.items() if k in _ENV_KWARGS}
     task_kwargs = {k: v for k, v in kwargs.items() if k not in _ENV_KWARGS}
     return HWMEnv(task_cls(**task_kwargs), **env_kwargs)

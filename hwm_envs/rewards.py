@@ -11,8 +11,16 @@ import math
 
 import numpy as np
 
-_SIGMOIDS = ("gaussian", "linear", "quadratic", "hyperbolic", "long_tail", "reciprocal",
-             "cosine", "tanh_squared")
+_SIGMOIDS = (
+    "gaussian",
+    "linear",
+    "quadratic",
+    "hyperbolic",
+    "long_tail",
+    "reciprocal",
+    "cosine",
+    "tanh_squared",
+)
 
 
 def _sigmoid(d: np.ndarray, value_at_margin: float, kind: str) -> np.ndarray:
@@ -100,8 +108,13 @@ def standing(head_height: float, stand_height: float = STAND_HEIGHT) -> float:
 
 def upright(torso_zz: float, margin: float = 1.9) -> float:
     """Linear in the torso's z-axis z component: 1 above 0.9, 0 at `0.9 - margin`."""
-    return tolerance(torso_zz, bounds=(UPRIGHT_THRESHOLD, float("inf")), sigmoid="linear",
-                     margin=margin, value_at_margin=0.0)
+    return tolerance(
+        torso_zz,
+        bounds=(UPRIGHT_THRESHOLD, float("inf")),
+        sigmoid="linear",
+        margin=margin,
+        value_at_margin=0.0,
+    )
 
 
 def small_control(actuator_force: np.ndarray, margin: float = 10.0) -> float:

@@ -13,18 +13,36 @@ import numpy as np
 # H1 actuator order: per leg hip yaw, hip roll, hip pitch, knee, ankle; torso; per arm shoulder
 # pitch, roll, yaw, elbow.
 ACTUATOR_NAMES: tuple[str, ...] = (
-    "left_hip_yaw", "left_hip_roll", "left_hip_pitch", "left_knee", "left_ankle",
-    "right_hip_yaw", "right_hip_roll", "right_hip_pitch", "right_knee", "right_ankle",
+    "left_hip_yaw",
+    "left_hip_roll",
+    "left_hip_pitch",
+    "left_knee",
+    "left_ankle",
+    "right_hip_yaw",
+    "right_hip_roll",
+    "right_hip_pitch",
+    "right_knee",
+    "right_ankle",
     "torso",
-    "left_shoulder_pitch", "left_shoulder_roll", "left_shoulder_yaw", "left_elbow",
-    "right_shoulder_pitch", "right_shoulder_roll", "right_shoulder_yaw", "right_elbow",
+    "left_shoulder_pitch",
+    "left_shoulder_roll",
+    "left_shoulder_yaw",
+    "left_elbow",
+    "right_shoulder_pitch",
+    "right_shoulder_roll",
+    "right_shoulder_yaw",
+    "right_elbow",
 )
 
 # HumanoidBench's h1 keyframe: pelvis at 0.98 m, hips -0.4, knees 0.8, ankles -0.4, the rest 0.
 KEYFRAME_PELVIS_HEIGHT = 0.98
 KEYFRAME_JOINTS: dict[str, float] = {
-    "left_hip_pitch": -0.4, "left_knee": 0.8, "left_ankle": -0.4,
-    "right_hip_pitch": -0.4, "right_knee": 0.8, "right_ankle": -0.4,
+    "left_hip_pitch": -0.4,
+    "left_knee": 0.8,
+    "left_ankle": -0.4,
+    "right_hip_pitch": -0.4,
+    "right_knee": 0.8,
+    "right_ankle": -0.4,
 }
 
 ACTION_MAPS = ("keyframe", "humanoidbench")
@@ -55,8 +73,10 @@ class Robot:
         joint_ids = model.actuator_trnid[self.actuator_ids, 0]
         # The robot's free joint comes first and its 19 hinges follow in actuator order, so the
         # joints are the contiguous ranges qpos[7:26] and qvel[6:25] (slices are cheap to read).
-        if not (np.array_equal(model.jnt_qposadr[joint_ids], np.arange(7, 26))
-                and np.array_equal(model.jnt_dofadr[joint_ids], np.arange(6, 25))):
+        if not (
+            np.array_equal(model.jnt_qposadr[joint_ids], np.arange(7, 26))
+            and np.array_equal(model.jnt_dofadr[joint_ids], np.arange(6, 25))
+        ):
             raise ValueError("the robot's free joint and hinges must come first, in H1 order")
         self.joint_qpos = slice(7, 26)
         self.joint_qvel = slice(6, 25)

@@ -22,12 +22,17 @@ class InstructionObservation(gym.ObservationWrapper):
     instruction changes only at reset. SB3 rejects `spaces.Text`; use `embed` there.
     """
 
-    def __init__(self, env: gym.Env, embed: Callable[[str], np.ndarray] | None = None,
-                 embedding_dim: int | None = None) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        embed: Callable[[str], np.ndarray] | None = None,
+        embedding_dim: int | None = None,
+    ) -> None:
         super().__init__(env)
         if not isinstance(env.observation_space, spaces.Box):
-            raise TypeError(f"InstructionObservation needs a Box observation space, got "
-                            f"{env.observation_space}")
+            raise TypeError(
+                f"InstructionObservation needs a Box observation space, got {env.observation_space}"
+            )
         self._embed = embed
         self._cache: dict[str, np.ndarray] = {}
         if embed is None:
@@ -35,17 +40,20 @@ class InstructionObservation(gym.ObservationWrapper):
                 raise ValueError("embedding_dim is only meaningful together with embed")
             charset = "".join(chr(c) for c in range(32, 127))
             instruction_space: spaces.Space = spaces.Text(
-                max_length=MAX_INSTRUCTION_LENGTH, min_length=1, charset=charset)
+                max_length=MAX_INSTRUCTION_LENGTH, min_length=1, charset=charset
+            )
         else:
             if not callable(embed):
                 raise TypeError("embed must be a callable str -> np.ndarray")
             probe = self._embedding(self._instruction())
             if embedding_dim is not None and probe.shape != (embedding_dim,):
-                raise ValueError(f"embed returned shape {probe.shape}, but "
-                                 f"embedding_dim={embedding_dim}")
+                raise ValueError(
+                    f"embed returned shape {probe.shape}, but embedding_dim={embedding_dim}"
+                )
             instruction_space = spaces.Box(-np.inf, np.inf, shape=probe.shape, dtype=np.float32)
         self.observation_space = spaces.Dict(
-            {"state": env.observation_space, "instruction": instruction_space})
+            {"state": env.observation_space, "instruction": instruction_space}
+        )
 
     def _instruction(self) -> str:
         return self.env.unwrapped.instruction
@@ -65,10 +73,14 @@ class InstructionObservation(gym.ObservationWrapper):
         return {"state": observation, "instruction": self._embedding(text)}
 
 
-def record_episode(env: gym.Env, path: str | Path,
-                   policy: Callable[[np.ndarray], np.ndarray] | None = None,
-                   max_steps: int | None = None, seed: int | None = None,
-                   fps: int | None = None) -> dict[str, Any]:
+def record_episode(
+    env: gym.Env,
+    path: str | Path,
+    policy: Callable[[np.ndarray], np.ndarray] | None = None,
+    max_steps: int | None = None,
+    seed: int | None = None,
+    fps: int | None = None,
+) -> dict[str, Any]:
     """Rolls out one episode, writes it to `path` (mp4) and returns a summary.
 
     `env` must have `render_mode="rgb_array"`; `policy` maps an observation to an action
@@ -97,5 +109,10 @@ def record_episode(env: gym.Env, path: str | Path,
             if terminated or truncated:
                 success = bool(info.get("is_success", False))
                 break
-    return {"return": total, "length": steps, "is_success": success, "frames": steps + 1,
-            "path": str(path)}
+    return {
+        "return": total,
+        "length": steps,
+        "is_success": success,
+        "frames": steps + 1,
+        "path": str(path),
+    }

@@ -130,8 +130,12 @@ def _fill(buffer: EpisodeReplayBuffer, lengths: list[int], terminated_last: bool
         buffer.start_episode(np.array([ep, 0], np.float32))
         for t in range(length):
             last = t == length - 1
-            buffer.add(np.array([t], np.float32), float(t), last and terminated_last,
-                       np.array([ep, t + 1], np.float32))
+            buffer.add(
+                np.array([t], np.float32),
+                float(t),
+                last and terminated_last,
+                np.array([ep, t + 1], np.float32),
+            )
         if not terminated_last:
             buffer.end_episode()
 
@@ -306,8 +310,11 @@ def test_agents_import_lazily_from_the_package():
     import subprocess
     import sys
 
-    code = ("import sys, hwm_agents; assert 'torch' not in sys.modules; "
-            "from hwm_agents import TDMPC2, DreamerV3, SB3PPO, SB3SAC; print(TDMPC2.KIND)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout
+    code = (
+        "import sys, hwm_agents; assert 'torch' not in sys.modules; "
+        "from hwm_agents import TDMPC2, DreamerV3, SB3PPO, SB3SAC; print(TDMPC2.KIND)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
     assert out.strip() == "tdmpc2"

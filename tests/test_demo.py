@@ -12,7 +12,11 @@ import hwm_envs
 def test_demo_writes_a_video_per_task(tmp_path):
     result = subprocess.run(
         [sys.executable, "-m", "hwm_envs.demo", "--out", str(tmp_path), "--steps", "4"],
-        capture_output=True, text=True, timeout=300, check=True)
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
     lines = [line for line in result.stdout.splitlines() if line.startswith("HWM-")]
     assert len(lines) == len(hwm_envs.ENV_IDS)
     for env_id in hwm_envs.ENV_IDS:
@@ -28,5 +32,8 @@ def test_demo_writes_a_video_per_task(tmp_path):
 def test_demo_rejects_bad_arguments(tmp_path):
     result = subprocess.run(
         [sys.executable, "-m", "hwm_envs.demo", "--out", str(tmp_path), "--steps", "0"],
-        capture_output=True, text=True, timeout=120)
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode != 0 and "--steps must be positive" in result.stderr

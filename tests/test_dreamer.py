@@ -22,8 +22,15 @@ from hwm_agents.dreamer.networks import RSSM, WorldModel
 torch.set_num_threads(1)
 
 # A tiny agent that updates after 100 steps, on small batches: fast enough for unit tests.
-FAST = dict(preset="tiny", device="cpu", prefill_steps=100, batch_size=4, seq_len=8,
-            imag_starts=16, train_ratio=16.0)
+FAST = dict(
+    preset="tiny",
+    device="cpu",
+    prefill_steps=100,
+    batch_size=4,
+    seq_len=8,
+    imag_starts=16,
+    train_ratio=16.0,
+)
 
 
 def pendulum() -> gym.Env:
@@ -137,7 +144,7 @@ def test_sequences_pad_past_episode_end() -> None:
         obs = batch.obs[valid, b, 0]
         assert np.all(np.diff(obs) == 1.0)  # consecutive rows of one episode, never crossing
         assert np.all(batch.mask[~valid, b] == 0) and np.all(batch.obs[~valid, b] == 0)
-        assert np.all(valid[:valid.sum()])  # padding only at the end
+        assert np.all(valid[: valid.sum()])  # padding only at the end
         known = batch.has_prev[1:, b].astype(bool)
         assert np.all(known == valid[1:])
         step = (obs % 100).astype(int)  # the step index within its episode
@@ -196,8 +203,11 @@ def test_save_load_gives_identical_deterministic_actions(tmp_path) -> None:
         np.testing.assert_array_equal(a, b)
         obs, *_ = env.step(a)
     for name in ("model", "actor", "critic", "slow_critic"):
-        for (key, x), y in zip(getattr(agent, name).state_dict().items(),
-                               getattr(loaded, name).state_dict().values(), strict=True):
+        for (key, x), y in zip(
+            getattr(agent, name).state_dict().items(),
+            getattr(loaded, name).state_dict().values(),
+            strict=True,
+        ):
             assert torch.equal(x, y), f"{name}/{key}"
 
 
@@ -265,8 +275,10 @@ def test_tiny_learns_pendulum() -> None:
     started = time.time()
     agent.learn(LEARN_STEPS)
     result = agent.evaluate(pendulum(), episodes=3, seed=1000)
-    print(f"tiny on Pendulum-v1: {LEARN_STEPS} steps, {agent.num_updates} updates, "
-          f"{time.time() - started:.0f} s, eval returns {result.returns}")
+    print(
+        f"tiny on Pendulum-v1: {LEARN_STEPS} steps, {agent.num_updates} updates, "
+        f"{time.time() - started:.0f} s, eval returns {result.returns}"
+    )
     assert result.mean_return > -900, result.returns
 
 

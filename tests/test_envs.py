@@ -8,8 +8,13 @@ from gymnasium.utils.env_checker import check_env
 import hwm_envs
 
 ENV_IDS = list(hwm_envs.ENV_IDS)
-OBS_SIZES = {"HWM-Stand-v0": 49, "HWM-Walk-v0": 49, "HWM-Run-v0": 49, "HWM-Reach-v0": 52,
-             "HWM-Door-v0": 56}
+OBS_SIZES = {
+    "HWM-Stand-v0": 49,
+    "HWM-Walk-v0": 49,
+    "HWM-Run-v0": 49,
+    "HWM-Reach-v0": 52,
+    "HWM-Door-v0": 56,
+}
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -39,8 +44,13 @@ def test_observation_layout_is_published_and_float32(env_id):
 
 def test_success_bars():
     bars = {e: gym.make(e).unwrapped.success_bar for e in ENV_IDS}
-    assert bars == {"HWM-Stand-v0": 800, "HWM-Walk-v0": 700, "HWM-Run-v0": 700,
-                    "HWM-Reach-v0": 12000, "HWM-Door-v0": 600}
+    assert bars == {
+        "HWM-Stand-v0": 800,
+        "HWM-Walk-v0": 700,
+        "HWM-Run-v0": 700,
+        "HWM-Reach-v0": 12000,
+        "HWM-Door-v0": 600,
+    }
 
 
 @pytest.mark.parametrize("env_id", ["HWM-Walk-v0", "HWM-Door-v0"])
@@ -73,12 +83,15 @@ def test_reset_noise_does_not_touch_global_rng():
     assert np.random.rand() == expected
 
 
-@pytest.mark.parametrize("bad, message", [
-    (np.zeros(18), "shape"),
-    (np.zeros((1, 19)), "shape"),
-    (np.full(19, np.nan), "NaN or inf"),
-    (np.r_[np.zeros(18), np.inf], "NaN or inf"),
-])
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (np.zeros(18), "shape"),
+        (np.zeros((1, 19)), "shape"),
+        (np.full(19, np.nan), "NaN or inf"),
+        (np.r_[np.zeros(18), np.inf], "NaN or inf"),
+    ],
+)
 def test_bad_actions_raise_and_leave_the_state_untouched(bad, message):
     env = gym.make("HWM-Walk-v0")
     env.reset(seed=0)

@@ -37,8 +37,16 @@ def toy_expert(parts=("proprio", "goal_rel")) -> ExpertPolicy:
     dim = sum(sizes[p] for p in parts)
     torch.manual_seed(0)
     layers = [(torch.randn(16, dim) * 0.3, torch.zeros(16)), (torch.randn(19, 16), torch.zeros(19))]
-    return ExpertPolicy("toy", parts, sizes, layers, torch.full((19,), -1.0), torch.zeros(dim),
-                        torch.ones(dim), action_scale=0.5)
+    return ExpertPolicy(
+        "toy",
+        parts,
+        sizes,
+        layers,
+        torch.full((19,), -1.0),
+        torch.zeros(dim),
+        torch.ones(dim),
+        action_scale=0.5,
+    )
 
 
 def test_layout_helpers_match_the_envs():
@@ -170,9 +178,17 @@ def test_shipped_walk_expert_walks_forward():
 def test_evaluation_is_recorded_in_the_card_and_manifest(library):
     from hwm_agents.experts.evaluate import record_evaluation
 
-    row = {"expert": "stand", "env_id": "HWM-Stand-v0", "own_task": True, "return_mean": 1.0,
-           "return_std": 0.0, "length_mean": 1000.0, "success_rate": 1.0, "episodes": 1,
-           "bar": 800.0}
+    row = {
+        "expert": "stand",
+        "env_id": "HWM-Stand-v0",
+        "own_task": True,
+        "return_mean": 1.0,
+        "return_std": 0.0,
+        "length_mean": 1000.0,
+        "success_rate": 1.0,
+        "episodes": 1,
+        "bar": 800.0,
+    }
     record_evaluation([row], root=library)
     expert = load_expert("stand", root=library)  # the manifest was rewritten: still verified
     assert expert.meta["evaluation"]["rows"][0]["env_id"] == "HWM-Stand-v0"
@@ -201,11 +217,18 @@ def test_warm_start_copies_an_expert_into_ppo_with_its_action_scale():
 
     from hwm_agents.experts.train import export_policy, warm_start
 
-    recipe = ExpertRecipe(env_id="HWM-Run-v0", action_scale=0.6, hidden=(256, 256),
-                          init_from="walk")
+    recipe = ExpertRecipe(
+        env_id="HWM-Run-v0", action_scale=0.6, hidden=(256, 256), init_from="walk"
+    )
     venv = VecNormalize(DummyVecEnv([lambda: make_training_env(recipe)]))
-    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, device="cpu",
-                policy_kwargs={"net_arch": [256, 256]})
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=64,
+        batch_size=64,
+        device="cpu",
+        policy_kwargs={"net_arch": [256, 256]},
+    )
     warm_start(model, venv, recipe)
     started, walk = export_policy(model, venv, "run", recipe), load_expert("walk")
     env = gym.make("HWM-Run-v0")
@@ -218,6 +241,12 @@ def test_warm_start_copies_an_expert_into_ppo_with_its_action_scale():
     np.testing.assert_allclose(got[unclipped], expected[unclipped], atol=1e-5)
     assert np.all(np.abs(got[~unclipped]) >= 0.5 - 1e-4)  # clipped walk actions: at least as far
     with pytest.raises(ValueError, match="does not match"):
-        small = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, device="cpu",
-                    policy_kwargs={"net_arch": [32]})
+        small = PPO(
+            "MlpPolicy",
+            venv,
+            n_steps=64,
+            batch_size=64,
+            device="cpu",
+            policy_kwargs={"net_arch": [32]},
+        )
         warm_start(small, venv, recipe)

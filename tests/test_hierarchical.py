@@ -83,15 +83,17 @@ def test_fusion_rejects_bad_inputs() -> None:
 
 def test_reference_action_is_the_weighted_sum_of_expert_actions() -> None:
     w = torch.tensor([[0.2, 0.3, 0.5], [1.0, 0.0, 0.0]])
-    actions = torch.tensor([[[1.0, 0.0], [0.0, 1.0], [-1.0, 2.0]],
-                            [[0.5, 0.5], [9.0, 9.0], [9.0, 9.0]]])
+    actions = torch.tensor(
+        [[[1.0, 0.0], [0.0, 1.0], [-1.0, 2.0]], [[0.5, 0.5], [9.0, 9.0], [9.0, 9.0]]]
+    )
     expected = torch.tensor([[0.2 - 0.5, 0.3 + 1.0], [0.5, 0.5]])
     torch.testing.assert_close(reference_action(w, actions), expected)
     # One weight row mixes a whole batch; the numpy path agrees and returns float32.
     shared = reference_action(w[0], actions)
     torch.testing.assert_close(shared[0], expected[0])
-    a_ref = fuse_actions(np.array([0.2, 0.3, 0.5]), np.array([0.2, 0.3, 0.5]),
-                         actions[0].numpy(), alpha=0.7)
+    a_ref = fuse_actions(
+        np.array([0.2, 0.3, 0.5]), np.array([0.2, 0.3, 0.5]), actions[0].numpy(), alpha=0.7
+    )
     assert a_ref.dtype == np.float32
     np.testing.assert_allclose(a_ref, expected[0].numpy(), rtol=1e-6)
 
@@ -104,7 +106,7 @@ def test_precision_fusion_matches_the_hand_computation() -> None:
     # dim 0: precision 0.25/1 + 0.75/0.25 = 3.25, mean (0.25·0 + 3·1)/3.25
     # dim 1: precision 0.25/0.25 + 0.75/0.25 = 4, mean (1·2 + 3·(−2))/4 = −1
     torch.testing.assert_close(mean, torch.tensor([3.0 / 3.25, -1.0]))
-    torch.testing.assert_close(std, torch.tensor([3.25 ** -0.5, 0.5]))
+    torch.testing.assert_close(std, torch.tensor([3.25**-0.5, 0.5]))
     # Equal weights and equal stds: the plain mean, with that std.
     means = torch.randn(5, 3, 4)
     mean, std = precision_fusion(torch.full((3,), 1 / 3), means, torch.full((5, 3, 4), 0.3))
@@ -172,8 +174,15 @@ def test_gate_receives_gradients_through_the_fusion_only() -> None:
         return critic(torch.cat([x, a], -1)).squeeze(-1)
 
     x = torch.randn(16, 2)
-    loss, _ = gate_loss(gate, x, torch.tensor([0.5, 0.5]), ACTIONS.expand(16, 2, 3), q_fn,
-                        alpha=0.7, entropy_coef=0.0)
+    loss, _ = gate_loss(
+        gate,
+        x,
+        torch.tensor([0.5, 0.5]),
+        ACTIONS.expand(16, 2, 3),
+        q_fn,
+        alpha=0.7,
+        entropy_coef=0.0,
+    )
     loss.backward(inputs=list(gate.parameters()))
     for name, param in gate.named_parameters():
         assert param.grad is not None and torch.isfinite(param.grad).all(), name
@@ -189,8 +198,15 @@ def test_gate_receives_gradients_through_the_fusion_only() -> None:
         assert param.grad is None and torch.equal(param, old)
     # With α = 1 the Q term cannot reach the gate at all.
     gate.zero_grad()
-    loss, _ = gate_loss(gate, x, torch.tensor([0.5, 0.5]), ACTIONS.expand(16, 2, 3), q_fn,
-                        alpha=1.0, entropy_coef=0.0)
+    loss, _ = gate_loss(
+        gate,
+        x,
+        torch.tensor([0.5, 0.5]),
+        ACTIONS.expand(16, 2, 3),
+        q_fn,
+        alpha=1.0,
+        entropy_coef=0.0,
+    )
     loss.backward(inputs=list(gate.parameters()))
     assert all(p.grad is None or not p.grad.any() for p in gate.parameters())
 
@@ -254,8 +270,12 @@ def test_gate_trainer_state_round_trips() -> None:
     gate = StateGate(2, 2, hidden=(8,), embed_dim=4)
     trainer = GateTrainer(gate, lr=1e-3)
     for _ in range(3):
-        trainer.step(np.random.default_rng(0).normal(size=(8, 2)), np.array([0.5, 0.5]),
-                     ACTIONS.expand(8, 2, 3).numpy(), lambda x, a: 100.0 * x[:, 0] - a.sum(-1))
+        trainer.step(
+            np.random.default_rng(0).normal(size=(8, 2)),
+            np.array([0.5, 0.5]),
+            ACTIONS.expand(8, 2, 3).numpy(),
+            lambda x, a: 100.0 * x[:, 0] - a.sum(-1),
+        )
     state = trainer.state_dict()
     assert state["q_scale"] > 1.0  # Q spreads over more than 1, so the running scale moved
     fresh = GateTrainer(gate, lr=1e-3)
@@ -308,9 +328,17 @@ def test_plan_runner_advances_on_predicates_to_the_end() -> None:
     for _ in range(500):  # the last step stays current and nothing stalls any more
         runner.update(predicates())
     assert runner.index == 2 and runner.stalls == 0
-    assert runner.log == {"plan_step": 2, "plan_steps": 3, "plan_expert": "walk",
-                          "steps_in_step": 0, "plan_done": True, "advances": 2, "stalls": 0,
-                          "replans": 0, "stalls_kept": 0}
+    assert runner.log == {
+        "plan_step": 2,
+        "plan_steps": 3,
+        "plan_expert": "walk",
+        "steps_in_step": 0,
+        "plan_done": True,
+        "advances": 2,
+        "stalls": 0,
+        "replans": 0,
+        "stalls_kept": 0,
+    }
     runner.reset()
     assert runner.index == 0 and not runner.done and runner.advances == 0
 
@@ -368,8 +396,12 @@ def test_plan_runner_rejects_bad_plans_and_inputs() -> None:
     with pytest.raises(PlanError, match="unknown predicate"):
         runner.reset(bad_predicate)
     assert runner.plan == door_plan()  # a refused plan changes nothing
-    doorway = Plan("x", one_hot("reach"),
-                   (PlanStep(one_hot("reach"), "near_handle", {"goal_rel": "doorway"}),), "t")
+    doorway = Plan(
+        "x",
+        one_hot("reach"),
+        (PlanStep(one_hot("reach"), "near_handle", {"goal_rel": "doorway"}),),
+        "t",
+    )
     with pytest.raises(PlanError, match="observation part"):
         runner_for(doorway)
     with pytest.raises(KeyError, match="near_handle"):
@@ -389,8 +421,12 @@ def test_embedding_plan_runs_on_the_door_env() -> None:
     env = gym.make("HWM-Door-v0")
     obs, _ = env.reset(seed=0)
     base = env.unwrapped
-    plan = EmbeddingPlanner().plan("open the door and walk through it", CARDS,
-                                   targets=base.targets(), predicates=base.predicates())
+    plan = EmbeddingPlanner().plan(
+        "open the door and walk through it",
+        CARDS,
+        targets=base.targets(),
+        predicates=base.predicates(),
+    )
     runner = PlanRunner.for_env(plan, env, CARDS)
     assert runner.update(base.predicates()) is plan.steps[0]  # the real env's predicates
     ends = [step.until for step in plan.steps]
@@ -412,13 +448,22 @@ def test_embedding_plan_runs_on_the_door_env() -> None:
     layout = base.obs_layout
     sizes = {"proprio": layout["proprio"].stop, "goal_rel": 3}
     rng = torch.Generator().manual_seed(0)
-    reach = ExpertPolicy("reach", ("proprio", "goal_rel"), sizes,
-                         [(torch.randn(8, sizes["proprio"] + 3, generator=rng), torch.zeros(8)),
-                          (torch.randn(19, 8, generator=rng), torch.zeros(19))],
-                         torch.zeros(19), torch.zeros(sizes["proprio"] + 3),
-                         torch.ones(sizes["proprio"] + 3))
-    parts = {"proprio": obs[layout["proprio"]],
-             **{slot: obs[layout[part]] for slot, part in runner.binding.items()}}
+    reach = ExpertPolicy(
+        "reach",
+        ("proprio", "goal_rel"),
+        sizes,
+        [
+            (torch.randn(8, sizes["proprio"] + 3, generator=rng), torch.zeros(8)),
+            (torch.randn(19, 8, generator=rng), torch.zeros(19)),
+        ],
+        torch.zeros(19),
+        torch.zeros(sizes["proprio"] + 3),
+        torch.ones(sizes["proprio"] + 3),
+    )
+    parts = {
+        "proprio": obs[layout["proprio"]],
+        **{slot: obs[layout[part]] for slot, part in runner.binding.items()},
+    }
     action = reach.act(parts)
     assert action.shape == (19,) and np.all(np.abs(action) <= 1)
     env.close()

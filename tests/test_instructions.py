@@ -82,8 +82,9 @@ def test_instruction_observation_with_the_minilm_encoder():
     """The wrapper's embedding hook with the planner's sentence encoder: Box(384), unit norm."""
     from hwm_agents.semantic.encoder import default_encoder
 
-    env = InstructionObservation(gym.make("HWM-Door-v0"), embed=default_encoder().embed,
-                                 embedding_dim=384)
+    env = InstructionObservation(
+        gym.make("HWM-Door-v0"), embed=default_encoder().embed, embedding_dim=384
+    )
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     assert np.linalg.norm(obs["instruction"]) == pytest.approx(1.0, abs=1e-5)

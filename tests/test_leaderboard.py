@@ -68,7 +68,9 @@ def test_tiny_preset_end_to_end(tiny_run):
     assert "commit" in table and "hardware" in table
     with open(tiny_run / "leaderboard.csv", newline="") as f:
         assert [(r["entry"], r["status"]) for r in csv.DictReader(f)] == [
-            ("ppo", "finished"), ("tdmpc2", "finished")]
+            ("ppo", "finished"),
+            ("tdmpc2", "finished"),
+        ]
     record = json.loads((tiny_run / JOB / "result.json").read_text())
     assert record["finished"] and record["steps"] == 300 and record["seed"] == 0
     assert record["config"]["mlp_dim"] == 64 and record["config"]["threads"] == 1
@@ -101,10 +103,24 @@ def test_ray_backend_runs_the_tiny_preset_with_the_same_results(tiny_run, tmp_pa
 
 def test_a_killed_job_resumes_from_its_checkpoint(tmp_path, capsys):
     out = tmp_path / "killed"
-    command = [sys.executable, "-m", "hwm_zoo.cli", "leaderboard", "--preset", "tiny",
-               "--agents", "tdmpc2", "--out", str(out), "--workers", "1", "--no-progress"]
-    sweep = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                             start_new_session=True)  # its own group: the pool dies with it
+    command = [
+        sys.executable,
+        "-m",
+        "hwm_zoo.cli",
+        "leaderboard",
+        "--preset",
+        "tiny",
+        "--agents",
+        "tdmpc2",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--no-progress",
+    ]
+    sweep = subprocess.Popen(
+        command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )  # its own group: the pool dies with it
     record = out / JOB / "result.json"
     try:
         deadline = time.time() + 120
@@ -167,8 +183,7 @@ overrides:
   tdmpc2: {model_size: 1M, num_samples: 16, num_elites: 32}
 """)
     out = tmp_path / "out"
-    assert main(["leaderboard", "--preset", str(preset), "--out", str(out),
-                 "--no-progress"]) == 1
+    assert main(["leaderboard", "--preset", str(preset), "--out", str(out), "--no-progress"]) == 1
     assert "[tdmpc2/stand/seed0] failed" in capsys.readouterr().out
     error = (out / JOB / "error.txt").read_text()
     assert error.startswith("Traceback") and "num_elites" in error
@@ -253,10 +268,20 @@ def _fake_run(job, returns, finished=True):
     steps = [i * job.eval_every for i in range(len(returns))]
     rows = "".join(f"{s},1.0,{r},0,100,0,1\n" for s, r in zip(steps, returns, strict=True))
     (job.folder / "eval.csv").write_text(
-        "step,wall_s,return_mean,return_std,length_mean,success_rate,episodes\n" + rows)
-    (job.folder / "result.json").write_text(json.dumps({
-        "agent": job.agent, "env_id": job.env_id, "steps": job.steps, "finished": finished,
-        "num_timesteps": steps[-1], "overrides": job.overrides}))
+        "step,wall_s,return_mean,return_std,length_mean,success_rate,episodes\n" + rows
+    )
+    (job.folder / "result.json").write_text(
+        json.dumps(
+            {
+                "agent": job.agent,
+                "env_id": job.env_id,
+                "steps": job.steps,
+                "finished": finished,
+                "num_timesteps": steps[-1],
+                "overrides": job.overrides,
+            }
+        )
+    )
 
 
 def test_table_marks_partial_runs_and_computes_the_improvement(tmp_path):
@@ -264,8 +289,10 @@ def test_table_marks_partial_runs_and_computes_the_improvement(tmp_path):
     from hwm_zoo.leaderboard.table import format_markdown
 
     preset = tmp_path / "mine.yaml"
-    preset.write_text("agents: [ppo, sac, tdmpc2]\ntasks: [stand, walk]\nseeds: [0, 1]\n"
-                      "steps: 5000\neval_every: 1000\nours: ppo\n")
+    preset.write_text(
+        "agents: [ppo, sac, tdmpc2]\ntasks: [stand, walk]\nseeds: [0, 1]\n"
+        "steps: 5000\neval_every: 1000\nours: ppo\n"
+    )
     preset = load_preset(str(preset))
     jobs = {(j.entry, j.task, j.seed): j for j in plan_jobs(preset, tmp_path / "out")}
     for task in ("stand", "walk"):

@@ -15,9 +15,24 @@ from hwm_agents.experts import load_library
 from hwm_agents.hierarchical import MetaWorldAgent, MetaWorldConfig, PlanPolicy
 from hwm_zoo.cli import main
 
-TINY = dict(model_size="1M", enc_dim=32, mlp_dim=64, latent_dim=32, num_samples=32, num_elites=4,
-            num_pi_trajs=2, iterations=2, batch_size=16, seed_steps=60, pretrain_updates=3,
-            threads=1, gate_hidden=(32,), gate_embed_dim=8, expert_trajs=4, planner="uniform")
+TINY = dict(
+    model_size="1M",
+    enc_dim=32,
+    mlp_dim=64,
+    latent_dim=32,
+    num_samples=32,
+    num_elites=4,
+    num_pi_trajs=2,
+    iterations=2,
+    batch_size=16,
+    seed_steps=60,
+    pretrain_updates=3,
+    threads=1,
+    gate_hidden=(32,),
+    gate_embed_dim=8,
+    expert_trajs=4,
+    planner="uniform",
+)
 
 
 def stand() -> gym.Env:
@@ -30,8 +45,12 @@ def agent_on(env: gym.Env | None = None, **overrides) -> MetaWorldAgent:
 
 def test_paper_defaults_and_experts_chosen_for_the_env():
     cfg = MetaWorldConfig()
-    assert (cfg.alpha, cfg.guidance_coef, cfg.planner_temperature, cfg.horizon) == \
-        (0.7, 0.05, 0.3, 3)
+    assert (cfg.alpha, cfg.guidance_coef, cfg.planner_temperature, cfg.horizon) == (
+        0.7,
+        0.05,
+        0.3,
+        3,
+    )
     assert (cfg.lr, cfg.discount, cfg.batch_size) == (1e-3, 0.99, 256)
     agent = agent_on()
     assert set(agent.expert_names) >= {"stand", "walk"}  # the shipped, trained ones
@@ -100,8 +119,9 @@ def test_mppi_weighs_the_fused_expert_sequences():
         ref = agent.fuse(agent._guide, obs)
         target = torch.as_tensor(ref.a_ref)
         # a value function that only likes a_ref held over the horizon
-        agent._value = lambda z, actions, noise, members, t=target: \
+        agent._value = lambda z, actions, noise, members, t=target: (
             -(actions - t).pow(2).sum((0, 2))
+        )
         action = agent._guided_action(obs, ref, deterministic=True)
         hit = np.allclose(action, ref.a_ref, atol=1e-5)
         assert hit == guided
@@ -130,8 +150,9 @@ def test_mpc_ref_coef_puts_a_ref_into_the_planning_objective():
     agent._reference = agent.fuse(agent._guide, obs)
     a_ref = torch.as_tensor(agent._reference.a_ref)
     sequences = torch.stack([a_ref.expand(3, -1), (a_ref + 0.5).expand(3, -1)], dim=1)
-    np.testing.assert_allclose(agent._plan_penalty(sequences).numpy(),
-                               [0.0, 100.0 * 0.25 * agent.action_dim], rtol=1e-5)
+    np.testing.assert_allclose(
+        agent._plan_penalty(sequences).numpy(), [0.0, 100.0 * 0.25 * agent.action_dim], rtol=1e-5
+    )
     with pytest.raises(ConfigError, match="mpc_ref_coef"):
         agent_on(mpc_ref_coef=-1.0)
 
@@ -152,8 +173,9 @@ def test_gate_learns_online_and_alpha_one_switches_it_off():
         agent = agent_on(alpha=alpha)
         before = [p.detach().clone() for p in agent.gate.parameters()]
         agent.learn(90)
-        moved = any(not torch.equal(a, b) for a, b in zip(before, agent.gate.parameters(),
-                                                          strict=True))
+        moved = any(
+            not torch.equal(a, b) for a, b in zip(before, agent.gate.parameters(), strict=True)
+        )
         assert moved == (alpha < 1.0)
         metrics = agent.update()
         assert ("gate_loss" in metrics) == (alpha < 1.0)
@@ -167,7 +189,7 @@ def test_precision_fusion_stores_expert_stds_and_trains_the_gate_with_them():
     agent.gate_trainer.step = lambda *args: seen.append(args[4]) or step(*args)
     agent.learn(90)
     n, a = len(agent.expert_names), agent.action_dim
-    stds = agent.buffer.extras["expert_stds"][:agent.buffer.size].reshape(-1, n, a)
+    stds = agent.buffer.extras["expert_stds"][: agent.buffer.size].reshape(-1, n, a)
     stds = stds[~np.isnan(stds).any((1, 2))]  # an episode's last row has no transition
     assert len(stds) >= 80 and (stds >= 1e-3).all() and np.ptp(stds) > 0
     assert seen and all(s is not None and s.shape[1:] == (n, a) for s in seen)
@@ -188,8 +210,9 @@ def test_plan_alone_acts_with_the_plan_weights_as_the_agent_fuses_them_at_alpha_
     single = PlanPolicy(stand(), MetaWorldConfig(planner="uniform", experts=("stand",)))
     expert = load_library(["stand"])["stand"]
     obs, _ = single.env.reset(seed=0)
-    np.testing.assert_allclose(single.act(obs), expert.act(obs, single.env.unwrapped.obs_layout),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        single.act(obs), expert.act(obs, single.env.unwrapped.obs_layout), atol=1e-6
+    )
     result = single.evaluate(episodes=1, seed=0)
     assert result.lengths == (1000,) and result.returns[0] > 800  # the stand expert's ~890
     with pytest.raises(TypeError, match="HWM env"):
@@ -241,10 +264,24 @@ def test_save_load_resumes_with_gate_plan_and_expert_check(tmp_path):
 
 def test_train_cli_runs_metaworld_on_the_door_end_to_end(tmp_path):
     out = tmp_path / "door"
-    tiny = [f"{k}={list(v) if isinstance(v, tuple) else v}" for k, v in TINY.items()
-            if k != "planner"]
-    args = ["train", "metaworld", "HWM-Door-v0", "--steps", "120", "--out", str(out),
-            "--eval-every", "120", "--eval-episodes", "1", "--checkpoint-every", "120"]
+    tiny = [
+        f"{k}={list(v) if isinstance(v, tuple) else v}" for k, v in TINY.items() if k != "planner"
+    ]
+    args = [
+        "train",
+        "metaworld",
+        "HWM-Door-v0",
+        "--steps",
+        "120",
+        "--out",
+        str(out),
+        "--eval-every",
+        "120",
+        "--eval-episodes",
+        "1",
+        "--checkpoint-every",
+        "120",
+    ]
     for item in tiny:
         args += ["--set", item]
     assert main(args) == 0

@@ -8,8 +8,16 @@ import pytest
 from hwm_envs import rewards
 from hwm_envs.rewards import tolerance
 
-SIGMOIDS = ["gaussian", "linear", "quadratic", "hyperbolic", "long_tail", "reciprocal", "cosine",
-            "tanh_squared"]
+SIGMOIDS = [
+    "gaussian",
+    "linear",
+    "quadratic",
+    "hyperbolic",
+    "long_tail",
+    "reciprocal",
+    "cosine",
+    "tanh_squared",
+]
 
 
 def reference_sigmoid(d: float, v: float, kind: str) -> float:
@@ -73,13 +81,16 @@ def test_linear_with_zero_value_reaches_zero_at_margin():
     assert tolerance(-3.0, (1.0, math.inf), 1.0, "linear", 0.0) == 0.0
 
 
-@pytest.mark.parametrize("kwargs", [
-    {"bounds": (1.0, 0.0)},
-    {"margin": -1.0},
-    {"sigmoid": "sigmoid"},
-    {"margin": 1.0, "sigmoid": "gaussian", "value_at_margin": 0.0},
-    {"margin": 1.0, "sigmoid": "linear", "value_at_margin": 1.0},
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"bounds": (1.0, 0.0)},
+        {"margin": -1.0},
+        {"sigmoid": "sigmoid"},
+        {"margin": 1.0, "sigmoid": "gaussian", "value_at_margin": 0.0},
+        {"margin": 1.0, "sigmoid": "linear", "value_at_margin": 1.0},
+    ],
+)
 def test_tolerance_rejects_bad_arguments(kwargs):
     with pytest.raises(ValueError):
         tolerance(0.3, **kwargs)

@@ -21,19 +21,32 @@ def test_actuators_in_h1_order_with_h1_ranges_and_gains(walk):
     model = walk.model
     assert model.nu == 19
     assert tuple(model.actuator(i).name for i in range(19)) == ACTUATOR_NAMES
-    ranges = {"left_hip_yaw": (-0.43, 0.43), "left_hip_pitch": (-3.14, 2.53),
-              "left_knee": (-0.26, 2.05), "left_ankle": (-0.87, 0.52), "torso": (-2.35, 2.35),
-              "left_shoulder_pitch": (-2.87, 2.87), "left_shoulder_roll": (-0.34, 3.11),
-              "right_shoulder_roll": (-3.11, 0.34), "left_shoulder_yaw": (-1.3, 4.45),
-              "right_shoulder_yaw": (-4.45, 1.3), "left_elbow": (-1.25, 2.61)}
+    ranges = {
+        "left_hip_yaw": (-0.43, 0.43),
+        "left_hip_pitch": (-3.14, 2.53),
+        "left_knee": (-0.26, 2.05),
+        "left_ankle": (-0.87, 0.52),
+        "torso": (-2.35, 2.35),
+        "left_shoulder_pitch": (-2.87, 2.87),
+        "left_shoulder_roll": (-0.34, 3.11),
+        "right_shoulder_roll": (-3.11, 0.34),
+        "left_shoulder_yaw": (-1.3, 4.45),
+        "right_shoulder_yaw": (-4.45, 1.3),
+        "left_elbow": (-1.25, 2.61),
+    }
     for name, (low, high) in ranges.items():
         np.testing.assert_allclose(model.actuator(name).ctrlrange, [low, high])
         np.testing.assert_allclose(model.joint(name).range, [low, high])
     # (kp, kv, force limit) per class, as HumanoidBench's h1_pos.xml.
-    gains = {"left_hip_pitch": (200, 5, 200), "left_knee": (300, 6, 300),
-             "left_ankle": (40, 2, 40), "torso": (300, 6, 200),
-             "left_shoulder_pitch": (100, 2, 40), "left_elbow": (100, 2, 18),
-             "right_shoulder_yaw": (100, 2, 18)}
+    gains = {
+        "left_hip_pitch": (200, 5, 200),
+        "left_knee": (300, 6, 300),
+        "left_ankle": (40, 2, 40),
+        "torso": (300, 6, 200),
+        "left_shoulder_pitch": (100, 2, 40),
+        "left_elbow": (100, 2, 18),
+        "right_shoulder_yaw": (100, 2, 18),
+    }
     for name, (kp, kv, force) in gains.items():
         act = model.actuator(name)
         assert act.gainprm[0] == kp and act.biasprm[1] == -kp and act.biasprm[2] == -kv
@@ -64,8 +77,12 @@ def test_mass_keyframe_and_sites(walk):
 
 def test_only_primitive_geoms_and_no_self_collision(walk):
     model = walk.model
-    primitive = {mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_SPHERE,
-                 mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_BOX}
+    primitive = {
+        mujoco.mjtGeom.mjGEOM_PLANE,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        mujoco.mjtGeom.mjGEOM_CAPSULE,
+        mujoco.mjtGeom.mjGEOM_BOX,
+    }
     assert model.nmesh == 0
     assert all(mujoco.mjtGeom(t) in primitive for t in model.geom_type)
     robot_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] != 0]
@@ -77,8 +94,9 @@ def test_keyframe_action_map_and_humanoidbench_map():
     keyframe = gym.make("HWM-Stand-v0").unwrapped
     hb = gym.make("HWM-Stand-v0", action_map="humanoidbench").unwrapped
     low, high = keyframe.model.actuator_ctrlrange.T
-    np.testing.assert_allclose(keyframe.robot.action_to_ctrl(np.zeros(19)),
-                               keyframe.robot.keyframe_ctrl)
+    np.testing.assert_allclose(
+        keyframe.robot.action_to_ctrl(np.zeros(19)), keyframe.robot.keyframe_ctrl
+    )
     for env in (keyframe, hb):
         np.testing.assert_allclose(env.robot.action_to_ctrl(np.ones(19)), high)
         np.testing.assert_allclose(env.robot.action_to_ctrl(-np.ones(19)), low)

@@ -79,9 +79,11 @@ def test_rl_zoo_entries_parse_and_use_only_keys_rl_zoo_accepts(algo):
         assert isinstance(entry["learning_rate"], float)  # "3e-5" would load as a string
         kwargs = parse_python_kwargs(entry["policy_kwargs"])
         assert isinstance(kwargs, dict) and set(kwargs) <= set(
-            inspect.signature(RL_ZOO_ALGO[algo].policy_aliases["MlpPolicy"].__init__).parameters)
+            inspect.signature(RL_ZOO_ALGO[algo].policy_aliases["MlpPolicy"].__init__).parameters
+        )
         assert isinstance(entry["normalize"], bool) or isinstance(
-            parse_python_kwargs(entry["normalize"]), dict)
+            parse_python_kwargs(entry["normalize"]), dict
+        )
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
@@ -99,9 +101,18 @@ def test_rl_zoo_entries_say_what_our_agent_configs_say(algo):
 
 def test_restricted_kwargs_parser_refuses_code():
     assert parse_python_kwargs("dict(net_arch=dict(pi=[64], vf=[32]), log_std_init=-2)") == {
-        "net_arch": {"pi": [64], "vf": [32]}, "log_std_init": -2}
-    for text in ("__import__('os').system('true')", "dict(a=open('x'))", "nn.Module",
-                 "dict(a=nn.Linear)", "[1, 2]", "dict(**{'a': 1})", "dict(a=().__class__)"):
+        "net_arch": {"pi": [64], "vf": [32]},
+        "log_std_init": -2,
+    }
+    for text in (
+        "__import__('os').system('true')",
+        "dict(a=open('x'))",
+        "nn.Module",
+        "dict(a=nn.Linear)",
+        "[1, 2]",
+        "dict(**{'a': 1})",
+        "dict(a=().__class__)",
+    ):
         with pytest.raises(ValueError):
             parse_python_kwargs(text)
 
@@ -195,8 +206,11 @@ def test_sac_save_load_gives_identical_actions_and_keeps_buffer(tmp_path):
     for obs in probe_observations(env):
         np.testing.assert_array_equal(agent.act(obs), loaded.act(obs))
     for name in ("critic_target", "critic"):
-        for a, b in zip(getattr(agent.model, name).parameters(),
-                        getattr(loaded.model, name).parameters(), strict=True):
+        for a, b in zip(
+            getattr(agent.model, name).parameters(),
+            getattr(loaded.model, name).parameters(),
+            strict=True,
+        ):
             np.testing.assert_array_equal(a.detach().numpy(), b.detach().numpy())
     log_ent_coef = float(agent.model.log_ent_coef.detach())
     assert float(loaded.model.log_ent_coef.detach()) == log_ent_coef != 0.0
@@ -211,7 +225,8 @@ def test_sac_save_load_gives_identical_actions_and_keeps_buffer(tmp_path):
     assert small.model.replay_buffer.pos == 0
     assert small.model.learning_starts == 300 + SMALL_SAC["learning_starts"]
     assert (tmp_path / "small.safetensors").stat().st_size < (
-        tmp_path / "sac.safetensors").stat().st_size
+        tmp_path / "sac.safetensors"
+    ).stat().st_size
 
 
 def test_tampered_or_mismatched_checkpoints_are_refused(tmp_path):
@@ -286,8 +301,15 @@ def test_callback_sees_each_episode_and_can_stop_learning(tmp_path):
 # --- learning ---------------------------------------------------------------------------------
 def test_sac_learns_pendulum():
     """Random play scores about −1200 on Pendulum; SAC swings up within a few thousand steps."""
-    agent = SB3SAC(gym.make("Pendulum-v1"), learning_rate=1e-3, learning_starts=200,
-                   batch_size=64, net_arch=(64, 64), seed=0, **SMALL)
+    agent = SB3SAC(
+        gym.make("Pendulum-v1"),
+        learning_rate=1e-3,
+        learning_starts=200,
+        batch_size=64,
+        net_arch=(64, 64),
+        seed=0,
+        **SMALL,
+    )
     before = agent.evaluate(gym.make("Pendulum-v1"), episodes=5, seed=100).mean_return
     agent.learn(4500)
     after = agent.evaluate(gym.make("Pendulum-v1"), episodes=5, seed=100).mean_return
@@ -298,8 +320,16 @@ def test_sac_learns_pendulum():
 def test_ppo_learns_target_with_normalization():
     """Acting 0 scores −5 on TargetEnv and random play about −6.7; the optimum is 0. The
     observations are scaled by 5, so acting on unnormalized observations would miss badly."""
-    agent = SB3PPO(TargetEnv(scale=5.0), normalize=True, n_steps=256, batch_size=64,
-                   learning_rate=3e-3, gamma=0.5, seed=0, **SMALL)
+    agent = SB3PPO(
+        TargetEnv(scale=5.0),
+        normalize=True,
+        n_steps=256,
+        batch_size=64,
+        learning_rate=3e-3,
+        gamma=0.5,
+        seed=0,
+        **SMALL,
+    )
     before = agent.evaluate(TargetEnv(scale=5.0), episodes=20, seed=100).mean_return
     agent.learn(4096)
     after = agent.evaluate(TargetEnv(scale=5.0), episodes=20, seed=100).mean_return

@@ -33,8 +33,9 @@ def test_plan_evaluate_acts_the_plan_out_with_the_experts(
     args = ["plan", "stand still", "--task", "stand", "--backend", "uniform", "--evaluate", "1"]
     assert main(args) == 0
     out = capsys.readouterr().out
-    assert "1. " in out and "plan alone on HWM-Stand-v0 (linear fusion, 1 episode from seed 0)" \
-        in out
+    assert (
+        "1. " in out and "plan alone on HWM-Stand-v0 (linear fusion, 1 episode from seed 0)" in out
+    )
     assert main([*args, "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["episodes"] == 1 and 0 < result["length_mean"] <= 1000

@@ -39,8 +39,7 @@ def test_stand_reward_at_constructed_states():
     # Head lowered to 1.38 m: standing is HumanoidBench's gaussian in head height.
     base = standing_state(env, drop=0.3)
     _, terms = base.current_reward()
-    assert terms["standing"] == pytest.approx(
-        tolerance(1.38, (1.65, math.inf), 1.65 / 4), abs=1e-3)
+    assert terms["standing"] == pytest.approx(tolerance(1.38, (1.65, math.inf), 1.65 / 4), abs=1e-3)
 
 
 @pytest.mark.parametrize("env_id, speed", [("HWM-Walk-v0", 1.0), ("HWM-Run-v0", 5.0)])
@@ -61,8 +60,11 @@ def test_reach_reward_terms_and_goal_rel():
     env.reset(seed=0)
     base = standing_state(env)
     hand = base.data.site("left_hand").xpos.copy()
-    for offset, near, at_goal in (((0.02, 0, 0), 5.0, 10.0), ((0.5, 0, 0), 5.0, 0.0),
-                                  ((1.5, 0, 0), 0.0, 0.0)):
+    for offset, near, at_goal in (
+        ((0.02, 0, 0), 5.0, 10.0),
+        ((0.5, 0, 0), 5.0, 0.0),
+        ((1.5, 0, 0), 0.0, 0.0),
+    ):
         base.task.set_goal(base.data, hand + np.array(offset))
         r, terms = base.current_reward()
         assert terms["upright"] == pytest.approx(5.0)
@@ -95,8 +97,10 @@ def test_door_initial_reward_terms_match_humanoidbench_form():
     assert terms["door_open"] == pytest.approx(0.0, abs=1e-6)
     assert terms["handle"] == pytest.approx(0.1)  # linear, 0.1 at margin = latch angle
     assert terms["passage"] == 0.0
-    d = min(np.linalg.norm(base.data.site(f"{s}_hand").xpos - base.data.site("handle_grip").xpos)
-            for s in ("left", "right"))
+    d = min(
+        np.linalg.norm(base.data.site(f"{s}_hand").xpos - base.data.site("handle_grip").xpos)
+        for s in ("left", "right")
+    )
     assert terms["proximity"] == pytest.approx(tolerance(d, (0, 0.25), 1.0, "linear"))
     expected = 0.1 * 1.0 + 0.05 * 0.1 + 0.05 * terms["proximity"]
     assert r == pytest.approx(expected, abs=1e-6)
@@ -140,8 +144,13 @@ def test_door_targets_predicates_and_handle_rel():
     base = env.unwrapped
     targets, predicates = base.targets(), base.predicates()
     assert set(targets) == {"door_handle", "doorway"}
-    assert set(predicates) == {"upright", "near_handle", "handle_turned", "door_open",
-                               "passed_door"}
+    assert set(predicates) == {
+        "upright",
+        "near_handle",
+        "handle_turned",
+        "door_open",
+        "passed_door",
+    }
     assert predicates["upright"] and not predicates["handle_turned"]
     assert not predicates["door_open"] and not predicates["passed_door"]
     assert base.target_parts == {"door_handle": "handle_rel"}

@@ -17,8 +17,18 @@ from hwm_agents.tdmpc2 import TDMPC2, TDMPC2Config
 from hwm_agents.tdmpc2.world_model import SimNorm, mish
 
 # A small model and planner so each test takes seconds; the learning test uses it too.
-TINY = dict(model_size="1M", enc_dim=64, mlp_dim=128, latent_dim=64, batch_size=128,
-            num_samples=64, num_elites=8, num_pi_trajs=4, iterations=3, device="cpu")
+TINY = dict(
+    model_size="1M",
+    enc_dim=64,
+    mlp_dim=128,
+    latent_dim=64,
+    batch_size=128,
+    num_samples=64,
+    num_elites=8,
+    num_pi_trajs=4,
+    iterations=3,
+    device="cpu",
+)
 
 
 @pytest.fixture(autouse=True)
@@ -110,8 +120,10 @@ def test_initial_values_are_zero_and_targets_follow_by_polyak():
 
 
 def test_mppi_stays_in_bounds_and_optimizes_a_known_objective():
-    agent = TDMPC2(gym.make("HWM-Walk-v0"), **{**TINY, "num_samples": 256, "num_elites": 32,
-                                              "iterations": 6, "num_pi_trajs": 0})
+    agent = TDMPC2(
+        gym.make("HWM-Walk-v0"),
+        **{**TINY, "num_samples": 256, "num_elites": 32, "iterations": 6, "num_pi_trajs": 0},
+    )
     target = torch.linspace(-0.9, 0.9, 19)
 
     def value(z, actions, noise, members):  # V = -|a_0 - target|^2, known optimum
@@ -135,8 +147,9 @@ def test_update_changes_weights_and_reports_losses():
     metrics = agent.update()
     assert {"consistency", "reward", "value", "termination", "pi_loss"} <= set(metrics)
     assert all(np.isfinite(v) for v in metrics.values())
-    changed = sum(not torch.equal(a, b) for a, b in zip(before, agent.model.parameters(),
-                                                        strict=True))
+    changed = sum(
+        not torch.equal(a, b) for a, b in zip(before, agent.model.parameters(), strict=True)
+    )
     assert changed > len(before) // 2
 
 
@@ -191,8 +204,7 @@ def test_policy_prior_acting_without_planning():
 
 def test_tdmpc2_learns_pendulum(tmp_path):
     """Random actions score about -1200; a working TD-MPC2 swings up within 2000 steps."""
-    agent = TDMPC2(pendulum(), **{**TINY, "seed_steps": 600, "pretrain_updates": 300,
-                                  "seed": 0})
+    agent = TDMPC2(pendulum(), **{**TINY, "seed_steps": 600, "pretrain_updates": 300, "seed": 0})
     agent.learn(2000, log_dir=tmp_path)
     result = agent.evaluate(pendulum(), episodes=3, seed=100)
     assert result.mean_return > -900, result.returns

@@ -18,14 +18,20 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _git(repo: Path, *args: str) -> str:
-    return subprocess.run(["git", *args], cwd=repo, check=True, capture_output=True,
-                          text=True).stdout
+    return subprocess.run(
+        ["git", *args], cwd=repo, check=True, capture_output=True, text=True
+    ).stdout
 
 
 def _snapshot(repo: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, str(ROOT / "tools" / "snapshot_runs.py"), "runs"],
-                          cwd=repo, env=env, capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "snapshot_runs.py"), "runs"],
+        cwd=repo,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
 
 
 def test_snapshot_stages_verified_checkpoints_of_unfinished_jobs_only(tmp_path):
@@ -42,17 +48,21 @@ def test_snapshot_stages_verified_checkpoints_of_unfinished_jobs_only(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "checkpoint at step 7 staged" in result.stdout and "finished" in result.stdout
     staged = set(_git(repo, "diff", "--cached", "--name-only").split())
-    assert staged == {f"runs/a/seed0/{name}" for name in
-                      ("checkpoint.json", "checkpoint.safetensors", "eval.csv", "result.json")}
+    assert staged == {
+        f"runs/a/seed0/{name}"
+        for name in ("checkpoint.json", "checkpoint.safetensors", "eval.csv", "result.json")
+    }
     blob = _git(repo, "ls-files", "-s", "runs/a/seed0/checkpoint.safetensors").split()[1]
     assert blob == _git(repo, "hash-object", str(job / "checkpoint.safetensors")).strip()
-    assert json.loads(_git(repo, "show", ":runs/a/seed0/checkpoint.json"))["sha256"] == \
-        sha256_file(job / "checkpoint.safetensors")
+    assert json.loads(_git(repo, "show", ":runs/a/seed0/checkpoint.json"))["sha256"] == sha256_file(
+        job / "checkpoint.safetensors"
+    )
 
 
 def test_snapshot_refuses_a_checkpoint_that_does_not_match_its_record(tmp_path, monkeypatch):
-    spec = importlib.util.spec_from_file_location("snapshot_runs",
-                                                  ROOT / "tools" / "snapshot_runs.py")
+    spec = importlib.util.spec_from_file_location(
+        "snapshot_runs", ROOT / "tools" / "snapshot_runs.py"
+    )
     snapshot_runs = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(snapshot_runs)
     monkeypatch.setattr(snapshot_runs, "RETRIES", 2)
@@ -67,7 +77,11 @@ def test_snapshot_refuses_a_checkpoint_that_does_not_match_its_record(tmp_path, 
 
 def test_reference_runs_script_refuses_an_unknown_lane(tmp_path):
     env = {**os.environ, "HWM_ZOO": "echo", "HWM_LANES": str(tmp_path)}
-    result = subprocess.run(["bash", str(ROOT / "tools" / "reference_runs.sh"), "door", "nope"],
-                            env=env, capture_output=True, text=True)
+    result = subprocess.run(
+        ["bash", str(ROOT / "tools" / "reference_runs.sh"), "door", "nope"],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2 and "unknown lane 'nope'" in result.stderr
     assert not list(tmp_path.iterdir())  # nothing was started

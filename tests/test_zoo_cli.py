@@ -11,10 +11,32 @@ import pytest
 from hwm_agents.experts import library_root
 from hwm_zoo.cli import main
 
-TINY_TDMPC2 = ["--set", "model_size=1M", "--set", "enc_dim=32", "--set", "mlp_dim=64",
-               "--set", "latent_dim=32", "--set", "num_samples=32", "--set", "num_elites=4",
-               "--set", "num_pi_trajs=2", "--set", "iterations=2", "--set", "batch_size=32",
-               "--set", "seed_steps=100", "--set", "pretrain_updates=5", "--set", "threads=1"]
+TINY_TDMPC2 = [
+    "--set",
+    "model_size=1M",
+    "--set",
+    "enc_dim=32",
+    "--set",
+    "mlp_dim=64",
+    "--set",
+    "latent_dim=32",
+    "--set",
+    "num_samples=32",
+    "--set",
+    "num_elites=4",
+    "--set",
+    "num_pi_trajs=2",
+    "--set",
+    "iterations=2",
+    "--set",
+    "batch_size=32",
+    "--set",
+    "seed_steps=100",
+    "--set",
+    "pretrain_updates=5",
+    "--set",
+    "threads=1",
+]
 
 
 def _rows(path):
@@ -24,8 +46,20 @@ def _rows(path):
 
 def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
     out = tmp_path / "job"
-    args = ["train", "tdmpc2", "Pendulum-v1", "--out", str(out), "--eval-every", "100",
-            "--eval-episodes", "1", "--checkpoint-every", "100", *TINY_TDMPC2]
+    args = [
+        "train",
+        "tdmpc2",
+        "Pendulum-v1",
+        "--out",
+        str(out),
+        "--eval-every",
+        "100",
+        "--eval-episodes",
+        "1",
+        "--checkpoint-every",
+        "100",
+        *TINY_TDMPC2,
+    ]
     assert main([*args, "--steps", "200"]) == 0
     assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100, 200]
     record = json.loads((out / "result.json").read_text())
@@ -53,13 +87,20 @@ def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
 def test_resumed_segments_are_cut_at_the_checkpoint():
     from hwm_zoo.train import earlier_segments
 
-    record = {"segments": [{"from_step": 0, "to_step": 5000, "commit": "a", "cpu": "x"},
-                           {"from_step": 5000, "to_step": 7300, "commit": "b", "cpu": "y"}]}
-    assert [(s["from_step"], s["to_step"]) for s in earlier_segments(record, 7000)] == \
-        [(0, 5000), (5000, 7000)]
+    record = {
+        "segments": [
+            {"from_step": 0, "to_step": 5000, "commit": "a", "cpu": "x"},
+            {"from_step": 5000, "to_step": 7300, "commit": "b", "cpu": "y"},
+        ]
+    }
+    assert [(s["from_step"], s["to_step"]) for s in earlier_segments(record, 7000)] == [
+        (0, 5000),
+        (5000, 7000),
+    ]
     assert [s["commit"] for s in earlier_segments(record, 5000)] == ["a"]
-    legacy = earlier_segments({"num_timesteps": 2600, "commit": "c", "wall_s": 9.0,
-                               "hardware": {"cpu": "z"}}, 2500)
+    legacy = earlier_segments(
+        {"num_timesteps": 2600, "commit": "c", "wall_s": 9.0, "hardware": {"cpu": "z"}}, 2500
+    )
     assert legacy[0]["to_step"] == 2500 and "last writer" in legacy[0]["note"]
     assert earlier_segments({}, 0) == []
 
@@ -68,8 +109,10 @@ def test_train_job_errors_are_clear(tmp_path, capsys):
     out = str(tmp_path / "x")
     assert main(["train", "tdmpc2", "HWM-Fly-v0", "--steps", "10", "--out", out]) == 2
     assert "HWM-Fly" in capsys.readouterr().err
-    assert main(["train", "tdmpc2", "Pendulum-v1", "--steps", "10", "--out", out,
-                 "--set", "horizn=3"]) == 2
+    assert (
+        main(["train", "tdmpc2", "Pendulum-v1", "--steps", "10", "--out", out, "--set", "horizn=3"])
+        == 2
+    )
     assert "did you mean horizon" in capsys.readouterr().err
     assert main(["train", "tdmpc2", "Pendulum-v1", "--steps", "0", "--out", out]) == 2
     with pytest.raises(SystemExit):
@@ -94,9 +137,26 @@ def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr("hwm_agents.experts.library.library_root", lambda: root)
     monkeypatch.setattr("hwm_agents.experts.train.library_root", lambda: root)
     run = tmp_path / "run"
-    common = ["train-expert", "stand", "--run-dir", str(run), "--set", "envs=2",
-              "--set", "n_steps=256", "--set", "batch_size=256", "--set", "epochs=1",
-              "--set", "chunk_steps=512", "--set", "eval_episodes=1", "--set", "hidden=[32, 32]"]
+    common = [
+        "train-expert",
+        "stand",
+        "--run-dir",
+        str(run),
+        "--set",
+        "envs=2",
+        "--set",
+        "n_steps=256",
+        "--set",
+        "batch_size=256",
+        "--set",
+        "epochs=1",
+        "--set",
+        "chunk_steps=512",
+        "--set",
+        "eval_episodes=1",
+        "--set",
+        "hidden=[32, 32]",
+    ]
     assert main([*common, "--steps", "512", "--no-publish"]) == 0
     assert len(_rows(run / "curve.csv")) == 1
     assert main([*common, "--steps", "512"]) == 2  # exists: needs --resume
@@ -111,8 +171,10 @@ def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
     assert load_expert("stand", root=root).layers[0][0].shape == (32, 49)
     # a finished run resumed again republishes nothing: the card's recorded evaluation stays
     from hwm_agents.experts.evaluate import record_evaluation
-    record_evaluation([{"expert": "stand", "env_id": "HWM-Stand-v0", "return_mean": 1.0}],
-                      root=root)
+
+    record_evaluation(
+        [{"expert": "stand", "env_id": "HWM-Stand-v0", "return_mean": 1.0}], root=root
+    )
     card = (root / "stand" / "policy.json").read_text()
     assert "evaluation" in json.loads(card)["meta"]
     assert main([*common, "--steps", "1024", "--resume"]) == 0

@@ -54,10 +54,12 @@ def candidate_ranks(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
             done = terminated or truncated
     agent._value = estimate
     ranks_arr = np.array(ranks)
-    print(f"a_ref's rank among MPPI's {agent.cfg.num_samples} candidates (last iteration): "
-          f"median {np.median(ranks_arr):.0f}, an elite (top {agent.cfg.num_elites}) in "
-          f"{np.mean(ranks_arr <= agent.cfg.num_elites):.0%} of {len(ranks)} steps; "
-          f"‖a − a_ref‖ mean {np.mean(distances):.2f}")
+    print(
+        f"a_ref's rank among MPPI's {agent.cfg.num_samples} candidates (last iteration): "
+        f"median {np.median(ranks_arr):.0f}, an elite (top {agent.cfg.num_elites}) in "
+        f"{np.mean(ranks_arr <= agent.cfg.num_elites):.0%} of {len(ranks)} steps; "
+        f"‖a − a_ref‖ mean {np.mean(distances):.2f}"
+    )
 
 
 def reference_alone(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
@@ -71,8 +73,10 @@ def reference_alone(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
 
     result = run_episodes(env, act, episodes, EVAL_SEED, reset=agent.reset)
     p = dict(zip(agent.expert_names, np.mean(gates, 0).round(2).tolist(), strict=True))
-    print(f"a_ref alone (learned gate, α {agent.cfg.alpha}): return {result.mean_return:.1f} ± "
-          f"{result.std_return:.1f}, length {np.mean(result.lengths):.0f}; mean p {p}")
+    print(
+        f"a_ref alone (learned gate, α {agent.cfg.alpha}): return {result.mean_return:.1f} ± "
+        f"{result.std_return:.1f}, length {np.mean(result.lengths):.0f}; mean p {p}"
+    )
 
 
 def main() -> None:
@@ -91,8 +95,11 @@ def main() -> None:
     for coef in args.coefs:
         agent.cfg = dataclasses.replace(config, mpc_ref_coef=coef)
         result = agent.evaluate(gym.make(args.env), args.episodes, seed=EVAL_SEED)
-        print(f"mpc_ref_coef {coef:g}: return {result.mean_return:.1f} ± {result.std_return:.1f}, "
-              f"length {np.mean(result.lengths):.0f}", flush=True)
+        print(
+            f"mpc_ref_coef {coef:g}: return {result.mean_return:.1f} ± {result.std_return:.1f}, "
+            f"length {np.mean(result.lengths):.0f}",
+            flush=True,
+        )
     agent.cfg = config
 
 

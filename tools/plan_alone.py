@@ -29,11 +29,13 @@ ENV_OF = {task: env_id for env_id, (task, _) in hwm_envs.ENV_IDS.items()}
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", nargs="+", default=["stand", "walk", "door"],
-                        choices=sorted(ENV_OF))
+    parser.add_argument(
+        "--tasks", nargs="+", default=["stand", "walk", "door"], choices=sorted(ENV_OF)
+    )
     parser.add_argument("--temperatures", nargs="+", type=float, default=[0.3, 0.05])
-    parser.add_argument("--fusions", nargs="+", default=["linear", "precision"],
-                        choices=["linear", "precision"])
+    parser.add_argument(
+        "--fusions", nargs="+", default=["linear", "precision"], choices=["linear", "precision"]
+    )
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--json", type=Path, help="also write the rows (with provenance) here")
     args = parser.parse_args()
@@ -47,22 +49,36 @@ def main() -> None:
                 config = MetaWorldConfig(planner_temperature=tau, fusion=fusion)
                 policy = PlanPolicy(gym.make(ENV_OF[task]), config)
                 result = policy.evaluate(args.episodes, seed=EVAL_SEED).summary()
-                rows.append({"task": task, "temperature": tau, "fusion": fusion, **result,
-                             "steps": policy.describe()["steps"],
-                             "first_step_weights": policy.plan.steps[0].weights,
-                             "wall_s": round(time.time() - started, 1)})
+                rows.append(
+                    {
+                        "task": task,
+                        "temperature": tau,
+                        "fusion": fusion,
+                        **result,
+                        "steps": policy.describe()["steps"],
+                        "first_step_weights": policy.plan.steps[0].weights,
+                        "wall_s": round(time.time() - started, 1),
+                    }
+                )
                 print(_line(rows[-1]), flush=True)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"seed": EVAL_SEED, "episodes": args.episodes,
-                                         "rows": rows, **provenance()}, indent=1) + "\n")
+        args.json.write_text(
+            json.dumps(
+                {"seed": EVAL_SEED, "episodes": args.episodes, "rows": rows, **provenance()},
+                indent=1,
+            )
+            + "\n"
+        )
 
 
 def _line(row: dict) -> str:
     weights = " ".join(f"{k} {v:.2f}" for k, v in row["first_step_weights"].items() if v >= 0.01)
-    return (f"| {row['task']} | {row['temperature']:g} | {row['fusion']} | "
-            f"{row['return_mean']:.1f} ± {row['return_std']:.1f} | {row['length_mean']:.0f} | "
-            f"{row['success_rate']:.0%} | {row['steps']} | {weights} |")
+    return (
+        f"| {row['task']} | {row['temperature']:g} | {row['fusion']} | "
+        f"{row['return_mean']:.1f} ± {row['return_std']:.1f} | {row['length_mean']:.0f} | "
+        f"{row['success_rate']:.0%} | {row['steps']} | {weights} |"
+    )
 
 
 if __name__ == "__main__":

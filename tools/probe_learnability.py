@@ -38,8 +38,9 @@ class ScaledActions(gym.ActionWrapper):
 class StandShaping(gym.Wrapper):
     """Training-only shaping: + alive bonus - posture penalty, and an early fall termination."""
 
-    def __init__(self, env: gym.Env, alive: float = 1.0, posture: float = 0.05,
-                 min_pelvis: float = 0.6) -> None:
+    def __init__(
+        self, env: gym.Env, alive: float = 1.0, posture: float = 0.05, min_pelvis: float = 0.6
+    ) -> None:
         super().__init__(env)
         self.alive, self.posture, self.min_pelvis = alive, posture, min_pelvis
         base = env.unwrapped
@@ -59,6 +60,7 @@ def make(scale: float, shaped: bool, posture: float = 0.05):
     def thunk():
         env = ScaledActions(gym.make("HWM-Stand-v0"), scale)
         return StandShaping(env, posture=posture) if shaped else env
+
     return thunk
 
 
@@ -96,20 +98,38 @@ def main() -> None:
     args = parser.parse_args()
     os.makedirs(args.out, exist_ok=True)
     venv = VecMonitor(SubprocVecEnv([make(args.action_scale, True, args.posture)] * args.envs))
-    model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=args.batch_size,
-                n_epochs=args.epochs, learning_rate=3e-4, gamma=0.99, gae_lambda=0.95,
-                clip_range=0.2, ent_coef=0.0, seed=args.seed, device="cpu", verbose=0,
-                policy_kwargs={"net_arch": [256, 256], "log_std_init": args.log_std_init})
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=args.n_steps,
+        batch_size=args.batch_size,
+        n_epochs=args.epochs,
+        learning_rate=3e-4,
+        gamma=0.99,
+        gae_lambda=0.95,
+        clip_range=0.2,
+        ent_coef=0.0,
+        seed=args.seed,
+        device="cpu",
+        verbose=0,
+        policy_kwargs={"net_arch": [256, 256], "log_std_init": args.log_std_init},
+    )
     log = []
     start = time.time()
     while model.num_timesteps < args.steps:
         model.learn(args.eval_every, reset_num_timesteps=False)
         mean, std, length = evaluate(model, args.action_scale)
-        ep_len = float(np.mean([e["l"] for e in model.ep_info_buffer])) if model.ep_info_buffer \
-            else 0.0
-        row = {"steps": model.num_timesteps, "wall_s": round(time.time() - start, 1),
-               "train_ep_len": ep_len, "eval_return": round(mean, 1),
-               "eval_return_std": round(std, 1), "eval_len": length}
+        ep_len = (
+            float(np.mean([e["l"] for e in model.ep_info_buffer])) if model.ep_info_buffer else 0.0
+        )
+        row = {
+            "steps": model.num_timesteps,
+            "wall_s": round(time.time() - start, 1),
+            "train_ep_len": ep_len,
+            "eval_return": round(mean, 1),
+            "eval_return_std": round(std, 1),
+            "eval_len": length,
+        }
         log.append(row)
         print(json.dumps(row), flush=True)
         with open(os.path.join(args.out, "curve.json"), "w") as f:

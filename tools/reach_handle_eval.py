@@ -43,11 +43,18 @@ def main() -> None:
         returns.append(total)
         close.append(within)
         nearest.append(best)
-    print(json.dumps({"episodes": args.episodes, "seeds_from": SEED,
-                      "return_mean": round(float(np.mean(returns)), 1),
-                      "return_std": round(float(np.std(returns)), 1),
-                      "steps_within_5cm_mean": float(np.mean(close)),
-                      "closest_approach_m_mean": round(float(np.mean(nearest)), 3)}))
+    print(
+        json.dumps(
+            {
+                "episodes": args.episodes,
+                "seeds_from": SEED,
+                "return_mean": round(float(np.mean(returns)), 1),
+                "return_std": round(float(np.std(returns)), 1),
+                "steps_within_5cm_mean": float(np.mean(close)),
+                "closest_approach_m_mean": round(float(np.mean(nearest)), 3),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -29,8 +29,11 @@ RETRIES = 20
 
 
 def git(*args: str, stdin: bytes | None = None) -> str:
-    return subprocess.run(["git", *args], input=stdin, check=True, capture_output=True
-                          ).stdout.decode().strip()
+    return (
+        subprocess.run(["git", *args], input=stdin, check=True, capture_output=True)
+        .stdout.decode()
+        .strip()
+    )
 
 
 def stage_blob(source: Path, path: Path) -> None:

@@ -38,13 +38,22 @@ def _add_plan(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--temperature", type=float, default=TAU, help=f"softmax τ (default {TAU})")
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
     rollout = p.add_argument_group(
-        "rollout", "act out the plan with the trained experts, no learning: a = Σ wᵢπᵢ(s) "
-        "(hwm_agents.hierarchical.PlanPolicy)")
-    rollout.add_argument("--evaluate", type=int, metavar="N",
-                         help="episodes on --task's env (the plan then uses only the experts "
-                         "that can run there)")
-    rollout.add_argument("--fusion", choices=("linear", "precision"), default="linear",
-                         help="how the experts' actions are mixed (default: linear)")
+        "rollout",
+        "act out the plan with the trained experts, no learning: a = Σ wᵢπᵢ(s) "
+        "(hwm_agents.hierarchical.PlanPolicy)",
+    )
+    rollout.add_argument(
+        "--evaluate",
+        type=int,
+        metavar="N",
+        help="episodes on --task's env (the plan then uses only the experts that can run there)",
+    )
+    rollout.add_argument(
+        "--fusion",
+        choices=("linear", "precision"),
+        default="linear",
+        help="how the experts' actions are mixed (default: linear)",
+    )
     rollout.add_argument("--seed", type=int, default=0, help="first episode's seed (default 0)")
     http = p.add_argument_group("http backend")
     http.add_argument(
@@ -105,14 +114,20 @@ def _plan(args: argparse.Namespace) -> int:
     if policy is not None:
         result = policy.evaluate(args.evaluate, seed=args.seed).summary()
         if args.json:
-            print(json.dumps({"plan": plan.to_dict(), "fusion": args.fusion, "seed": args.seed,
-                              **result}, indent=2))
+            print(
+                json.dumps(
+                    {"plan": plan.to_dict(), "fusion": args.fusion, "seed": args.seed, **result},
+                    indent=2,
+                )
+            )
         else:
             episodes = f"{args.evaluate} episode{'s' * (args.evaluate > 1)}"
-            print(f"plan alone on {policy.env.spec.id} ({args.fusion} fusion, {episodes} from "
-                  f"seed {args.seed}): return {result['return_mean']:.1f} ± "
-                  f"{result['return_std']:.1f}, length {result['length_mean']:.0f}, success "
-                  f"{result['success_rate']:.0%}")
+            print(
+                f"plan alone on {policy.env.spec.id} ({args.fusion} fusion, {episodes} from "
+                f"seed {args.seed}): return {result['return_mean']:.1f} ± "
+                f"{result['return_std']:.1f}, length {result['length_mean']:.0f}, success "
+                f"{result['success_rate']:.0%}"
+            )
     return 0
 
 
@@ -161,8 +176,14 @@ def _add_train_expert(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--run-dir", help="default: runs/experts/NAME")
     p.add_argument("--config", help="recipe YAML (default: zoo/experts/NAME/train.yaml)")
     p.add_argument("--no-publish", action="store_true", help="do not copy into the library")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a recipe key (repeatable), e.g. --set envs=4")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a recipe key (repeatable), e.g. --set envs=4",
+    )
     p.set_defaults(func=_train_expert)
 
 
@@ -178,10 +199,16 @@ def _train_expert(args: argparse.Namespace) -> int:
         print("hwm-zoo train-expert: error: --steps must be >= 1", file=sys.stderr)
         return 2
     try:
-        run = train_expert(args.name, steps=args.steps, resume=args.resume,
-                           run_dir=args.run_dir, config=args.config,
-                           overrides=tuple(args.overrides), publish=not args.no_publish,
-                           log=lambda row: print(row, flush=True))
+        run = train_expert(
+            args.name,
+            steps=args.steps,
+            resume=args.resume,
+            run_dir=args.run_dir,
+            config=args.config,
+            overrides=tuple(args.overrides),
+            publish=not args.no_publish,
+            log=lambda row: print(row, flush=True),
+        )
     except (ConfigError, FileExistsError, FileNotFoundError, ValueError, RunLockedError) as err:
         print(f"hwm-zoo train-expert: error: {err}", file=sys.stderr)
         return 2
@@ -201,8 +228,11 @@ def _add_experts(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--own-task-only", action="store_true", help="skip the other tasks")
     p.add_argument("--video", metavar="DIR", help="record one own-task episode per expert")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON")
-    p.add_argument("--record", action="store_true",
-                   help="write the rows into each expert's model card (and the manifest)")
+    p.add_argument(
+        "--record",
+        action="store_true",
+        help="write the rows into each expert's model card (and the manifest)",
+    )
     p.set_defaults(func=_experts)
 
 
@@ -214,8 +244,12 @@ def _experts(args: argparse.Namespace) -> int:
         print("hwm-zoo experts: error: --episodes must be >= 1", file=sys.stderr)
         return 2
     try:
-        rows = evaluate_library(args.names or None, args.episodes, video_dir=args.video,
-                                own_task_only=args.own_task_only)
+        rows = evaluate_library(
+            args.names or None,
+            args.episodes,
+            video_dir=args.video,
+            own_task_only=args.own_task_only,
+        )
     except (KeyError, CheckpointError, ValueError) as err:
         print(f"hwm-zoo experts: error: {err}", file=sys.stderr)
         return 2
@@ -249,8 +283,14 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--eval-episodes", type=int, default=5)
     p.add_argument("--checkpoint-every", type=int, default=5000)
     p.add_argument("--progress", action="store_true", help="show a progress bar")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override an agent config key (repeatable), e.g. --set planning=cpu")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override an agent config key (repeatable), e.g. --set planning=cpu",
+    )
     p.set_defaults(func=_train)
 
 
@@ -263,12 +303,28 @@ def _train(args: argparse.Namespace) -> int:
 
     try:
         gym.spec(args.env)
-        run_job(args.agent, args.env, args.steps, args.out, overrides=args.overrides,
-                seed=args.seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                checkpoint_every=args.checkpoint_every, progress=args.progress,
-                log=lambda row: print(row, flush=True))
-    except (ConfigError, CheckpointError, ValueError, TypeError, KeyError, RunLockedError,
-            gym.error.Error) as err:
+        run_job(
+            args.agent,
+            args.env,
+            args.steps,
+            args.out,
+            overrides=args.overrides,
+            seed=args.seed,
+            eval_every=args.eval_every,
+            eval_episodes=args.eval_episodes,
+            checkpoint_every=args.checkpoint_every,
+            progress=args.progress,
+            log=lambda row: print(row, flush=True),
+        )
+    except (
+        ConfigError,
+        CheckpointError,
+        ValueError,
+        TypeError,
+        KeyError,
+        RunLockedError,
+        gym.error.Error,
+    ) as err:
         print(f"hwm-zoo train: error: {err}", file=sys.stderr)
         return 2
     return 0
@@ -283,23 +339,37 @@ def _add_leaderboard(sub: argparse._SubParsersAction) -> None:
         "curves_<task>.png to --out. Without --preset the quick preset applies; the other "
         "flags override the preset's choices.",
     )
-    p.add_argument("--preset", default="quick",
-                   help="a preset of zoo/configs/presets (quick, cpu, paper, tiny) or the path of "
-                   "a preset YAML (default: quick)")
-    p.add_argument("--agents", nargs="+", metavar="AGENT",
-                   help="entries of zoo/configs/agents, e.g. tdmpc2 dreamerv3 ppo sac")
+    p.add_argument(
+        "--preset",
+        default="quick",
+        help="a preset of zoo/configs/presets (quick, cpu, paper, tiny) or the path of "
+        "a preset YAML (default: quick)",
+    )
+    p.add_argument(
+        "--agents",
+        nargs="+",
+        metavar="AGENT",
+        help="entries of zoo/configs/agents, e.g. tdmpc2 dreamerv3 ppo sac",
+    )
     p.add_argument("--tasks", nargs="+", metavar="TASK", help="stand walk run reach door")
     p.add_argument("--seeds", nargs="+", type=int, metavar="SEED")
     p.add_argument("--steps", type=int, help="env steps per run, for every agent")
     p.add_argument("--backend", default="local", help="local (process pool, default) or ray")
-    p.add_argument("--address", help="Ray cluster address (default: RAY_ADDRESS, else a local "
-                   "Ray instance)")
-    p.add_argument("--workers", type=int,
-                   help="local backend: parallel jobs (default: CPU cores / threads per job)")
+    p.add_argument(
+        "--address", help="Ray cluster address (default: RAY_ADDRESS, else a local Ray instance)"
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        help="local backend: parallel jobs (default: CPU cores / threads per job)",
+    )
     p.add_argument("--out", help="results folder (default: results/<preset>)")
     p.add_argument("--video", action="store_true", help="record eval.mp4 for every job")
-    p.add_argument("--table-only", action="store_true",
-                   help="run nothing; rebuild the table from the job folders")
+    p.add_argument(
+        "--table-only",
+        action="store_true",
+        help="run nothing; rebuild the table from the job folders",
+    )
     p.add_argument("--no-progress", action="store_true", help="status lines instead of bars")
     p.set_defaults(func=_leaderboard)
 
@@ -325,13 +395,24 @@ def _leaderboard(args: argparse.Namespace) -> int:
     try:
         if args.steps is not None and args.steps < 1:
             raise LeaderboardError(f"--steps must be >= 1, got {args.steps}")
-        preset = with_choices(load_preset(args.preset), agents=_names(args.agents),
-                              tasks=_names(args.tasks), seeds=args.seeds, steps=args.steps,
-                              video=args.video or None)
-        result = run_leaderboard(preset, args.out, backend=args.backend, address=args.address,
-                                 workers=args.workers, run=not args.table_only,
-                                 progress=not args.no_progress and sys.stderr.isatty(),
-                                 log=lambda line: print(line, flush=True))
+        preset = with_choices(
+            load_preset(args.preset),
+            agents=_names(args.agents),
+            tasks=_names(args.tasks),
+            seeds=args.seeds,
+            steps=args.steps,
+            video=args.video or None,
+        )
+        result = run_leaderboard(
+            preset,
+            args.out,
+            backend=args.backend,
+            address=args.address,
+            workers=args.workers,
+            run=not args.table_only,
+            progress=not args.no_progress and sys.stderr.isatty(),
+            log=lambda line: print(line, flush=True),
+        )
     except (ConfigError, LeaderboardError, FileNotFoundError) as err:
         print(f"hwm-zoo leaderboard: error: {err}", file=sys.stderr)
         return 2
@@ -348,14 +429,17 @@ def _leaderboard(args: argparse.Namespace) -> int:
 
 
 SUBCOMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
-    _add_plan, _add_train_expert, _add_experts, _add_train, _add_leaderboard]
+    _add_plan,
+    _add_train_expert,
+    _add_experts,
+    _add_train,
+    _add_leaderboard,
+]
 """Parser builders, one per subcommand; add yours here."""
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="hwm-zoo", description="HWM agent zoo command line."
-    )
+    parser = argparse.ArgumentParser(prog="hwm-zoo", description="HWM agent zoo command line.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for add in SUBCOMMANDS:
         add(sub)

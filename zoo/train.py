@@ -33,26 +33,38 @@ EVAL_SEED = 1_000_000  # evaluation episodes never reuse training seeds
 LOGS = ("train.csv", "eval.csv", "steps.csv")  # per-step CSVs (steps.csv: the MetaWorld agent's)
 
 
-def run_job(agent_name: str, env_id: str, steps: int, out: str | Path, **options: Any
-            ) -> dict[str, Any]:
+def run_job(
+    agent_name: str, env_id: str, steps: int, out: str | Path, **options: Any
+) -> dict[str, Any]:
     """Train, evaluate and checkpoint; returns the result record (also in result.json).
 
     Options: overrides, seed, eval_every, eval_episodes, checkpoint_every, progress, log (see
     `_run_job`). The job folder is locked while the job runs: a second process on the same
     folder is refused instead of interleaving checkpoints.
     """
-    budgets = [steps] + [options.get(k, 1) for k in ("eval_every", "eval_episodes",
-                                                     "checkpoint_every")]
+    budgets = [steps] + [
+        options.get(k, 1) for k in ("eval_every", "eval_episodes", "checkpoint_every")
+    ]
     if any(not isinstance(b, int) or b < 1 for b in budgets):
         raise ValueError("steps, eval_every, eval_episodes and checkpoint_every must be >= 1")
     with run_lock(out):
         return _run_job(agent_name, env_id, steps, Path(out), **options)
 
 
-def _run_job(agent_name: str, env_id: str, steps: int, out: Path, *,
-             overrides: dict[str, Any] | list[str] | None = None, seed: int = 0,
-             eval_every: int = 5000, eval_episodes: int = 5, checkpoint_every: int = 5000,
-             progress: bool = False, log: Any = print) -> dict[str, Any]:
+def _run_job(
+    agent_name: str,
+    env_id: str,
+    steps: int,
+    out: Path,
+    *,
+    overrides: dict[str, Any] | list[str] | None = None,
+    seed: int = 0,
+    eval_every: int = 5000,
+    eval_episodes: int = 5,
+    checkpoint_every: int = 5000,
+    progress: bool = False,
+    log: Any = print,
+) -> dict[str, Any]:
     result_path = out / "result.json"
     if result_path.is_file():
         record = json.loads(result_path.read_text())
@@ -77,26 +89,40 @@ def _run_job(agent_name: str, env_id: str, steps: int, out: Path, *,
             (out / name).unlink(missing_ok=True)
         wall, segments = 0.0, []
     origin = provenance()
-    segment = {"from_step": agent.num_timesteps, "commit": origin["commit"],
-               "cpu": origin["hardware"].get("cpu")}
+    segment = {
+        "from_step": agent.num_timesteps,
+        "commit": origin["commit"],
+        "cpu": origin["hardware"].get("cpu"),
+    }
     out.mkdir(parents=True, exist_ok=True)
     evals = CSVLogger(out / "eval.csv")
     started = time.time()
 
     def evaluate() -> None:
         result = agent.evaluate(eval_env, eval_episodes, seed=EVAL_SEED)
-        row = {"step": agent.num_timesteps, "wall_s": round(wall + time.time() - started, 1),
-               **{k: round(v, 3) for k, v in result.summary().items()}}
+        row = {
+            "step": agent.num_timesteps,
+            "wall_s": round(wall + time.time() - started, 1),
+            **{k: round(v, 3) for k, v in result.summary().items()},
+        }
         evals.log(row)
         log(row)
 
     def write_record(finished: bool) -> dict[str, Any]:
         now = {"to_step": agent.num_timesteps, "wall_s": round(time.time() - started, 1)}
-        record = {"agent": agent_name, "env_id": env_id, "steps": steps, "seed": seed,
-                  "finished": finished, "num_timesteps": agent.num_timesteps,
-                  "wall_s": round(wall + time.time() - started, 1),
-                  "config": to_dict(agent.config), "overrides": values, **origin,
-                  "segments": [*segments, {**segment, **now}]}
+        record = {
+            "agent": agent_name,
+            "env_id": env_id,
+            "steps": steps,
+            "seed": seed,
+            "finished": finished,
+            "num_timesteps": agent.num_timesteps,
+            "wall_s": round(wall + time.time() - started, 1),
+            "config": to_dict(agent.config),
+            "overrides": values,
+            **origin,
+            "segments": [*segments, {**segment, **now}],
+        }
         atomic_write_text(result_path, json.dumps(record, indent=1) + "\n")
         return record
 
@@ -129,10 +155,16 @@ def earlier_segments(record: dict[str, Any], resumed_at: int) -> list[dict[str, 
         if not record:
             return []
         hardware = record.get("hardware") or {}
-        segments = [{"from_step": 0, "to_step": record.get("num_timesteps", resumed_at),
-                     "commit": record.get("commit"), "cpu": hardware.get("cpu"),
-                     "wall_s": record.get("wall_s"), "note": "before segments were recorded: "
-                     "commit and cpu are the last writer's"}]
+        segments = [
+            {
+                "from_step": 0,
+                "to_step": record.get("num_timesteps", resumed_at),
+                "commit": record.get("commit"),
+                "cpu": hardware.get("cpu"),
+                "wall_s": record.get("wall_s"),
+                "note": "before segments were recorded: commit and cpu are the last writer's",
+            }
+        ]
     kept = [dict(s) for s in segments if s["from_step"] < resumed_at]
     if kept:
         kept[-1]["to_step"] = min(kept[-1]["to_step"], resumed_at)
@@ -158,8 +190,12 @@ def plot_curve(out: str | Path) -> Path | None:
     s = [float(r["return_std"]) for r in rows]
     fig, ax = plt.subplots(figsize=(5, 3.2), dpi=120)
     ax.plot(x, y)
-    ax.fill_between(x, [a - b for a, b in zip(y, s, strict=True)],
-                    [a + b for a, b in zip(y, s, strict=True)], alpha=0.25)
+    ax.fill_between(
+        x,
+        [a - b for a, b in zip(y, s, strict=True)],
+        [a + b for a, b in zip(y, s, strict=True)],
+        alpha=0.25,
+    )
     ax.set_xlabel("env steps")
     ax.set_ylabel("eval return")
     ax.grid(alpha=0.3)

@@ -1,10 +1,10 @@
 """The protocol every agent offers, so the leaderboard and other people's code treat them alike.
 
-    agent = TDMPC2(env, config)
-    agent.learn(total_steps, callback=...)      # continues where a loaded agent stopped
-    action = agent.act(obs, deterministic=True)
-    agent.save(path); TDMPC2.load(path, env)    # safetensors + JSON; nothing is unpickled
-    agent.evaluate(env, episodes)               # -> EvalResult(returns, lengths, successes)
+agent = TDMPC2(env, config)
+agent.learn(total_steps, callback=...)      # continues where a loaded agent stopped
+action = agent.act(obs, deterministic=True)
+agent.save(path); TDMPC2.load(path, env)    # safetensors + JSON; nothing is unpickled
+agent.evaluate(env, episodes)               # -> EvalResult(returns, lengths, successes)
 """
 
 from __future__ import annotations
@@ -60,8 +60,9 @@ class ActionRescaler:
         return (self.low + (action + 1.0) * 0.5 * (self.high - self.low)).astype(self.dtype)
 
     def from_env(self, action: np.ndarray) -> np.ndarray:
-        return (2.0 * (np.asarray(action, np.float32) - self.low) / (self.high - self.low)
-                - 1.0).astype(np.float32)
+        return (
+            2.0 * (np.asarray(action, np.float32) - self.low) / (self.high - self.low) - 1.0
+        ).astype(np.float32)
 
 
 class Agent(abc.ABC):
@@ -71,8 +72,13 @@ class Agent(abc.ABC):
     num_timesteps: int
 
     @abc.abstractmethod
-    def learn(self, total_steps: int, callback: Callback | None = None,
-              log_dir: str | Path | None = None, progress: bool = False) -> Agent:
+    def learn(
+        self,
+        total_steps: int,
+        callback: Callback | None = None,
+        log_dir: str | Path | None = None,
+        progress: bool = False,
+    ) -> Agent:
         """Train until `total_steps` env steps in all (counting steps before a save/load)."""
 
     @abc.abstractmethod
@@ -92,11 +98,13 @@ class Agent(abc.ABC):
         """Forget per-episode state (e.g. a planner's warm start); called before each episode."""
         return None  # stateless agents have nothing to forget
 
-    def evaluate(self, env: gym.Env, episodes: int = 10, seed: int = 0,
-                 deterministic: bool = True) -> EvalResult:
+    def evaluate(
+        self, env: gym.Env, episodes: int = 10, seed: int = 0, deterministic: bool = True
+    ) -> EvalResult:
         """Per-episode returns, lengths and successes over `episodes` seeded episodes."""
-        return run_episodes(env, lambda obs: self.act(obs, deterministic), episodes, seed,
-                            reset=self.reset)
+        return run_episodes(
+            env, lambda obs: self.act(obs, deterministic), episodes, seed, reset=self.reset
+        )
 
 
 def check_total_steps(total_steps: Any) -> int:
@@ -105,9 +113,14 @@ def check_total_steps(total_steps: Any) -> int:
     return total_steps
 
 
-def read_agent_checkpoint(path: str | Path, kind: str, env: gym.Env, runtime: dict[str, Any],
-                          runtime_keys: tuple[str, ...], required: tuple[str, ...] = ()
-                          ) -> tuple[dict, dict[str, Any]]:
+def read_agent_checkpoint(
+    path: str | Path,
+    kind: str,
+    env: gym.Env,
+    runtime: dict[str, Any],
+    runtime_keys: tuple[str, ...],
+    required: tuple[str, ...] = (),
+) -> tuple[dict, dict[str, Any]]:
     """The (tensors, meta) of an agent checkpoint, checked before anything is rebuilt: only
     `runtime_keys` may be overridden at load, the file must be a `kind` checkpoint holding the
     `required` meta keys, and `env` must have the obs/action dimensions it was trained with."""
@@ -115,8 +128,10 @@ def read_agent_checkpoint(path: str | Path, kind: str, env: gym.Env, runtime: di
 
     unknown = set(runtime) - set(runtime_keys)
     if unknown:
-        raise TypeError(f"load() takes only runtime options {runtime_keys}, got "
-                        f"{sorted(unknown)}; other settings are fixed by the checkpoint")
+        raise TypeError(
+            f"load() takes only runtime options {runtime_keys}, got "
+            f"{sorted(unknown)}; other settings are fixed by the checkpoint"
+        )
     tensors, meta = load_checkpoint(path)
     missing = [key for key in ("kind", "obs_dim", "action_dim", *required) if key not in meta]
     if missing:
@@ -125,6 +140,7 @@ def read_agent_checkpoint(path: str | Path, kind: str, env: gym.Env, runtime: di
         raise ValueError(f"{path} is a {meta['kind']!r} checkpoint, not {kind!r}")
     dims, saved = check_box_env(env), (meta["obs_dim"], meta["action_dim"])
     if dims != tuple(saved):
-        raise ValueError(f"{path} was trained with obs/action dims {tuple(saved)}; this env has "
-                         f"{dims}")
+        raise ValueError(
+            f"{path} was trained with obs/action dims {tuple(saved)}; this env has {dims}"
+        )
     return tensors, meta

@@ -53,8 +53,9 @@ class EpisodeReplayBuffer:
     **extras)` per step; `sample(batch, horizon, rng)` returns a `Batch`.
     """
 
-    def __init__(self, capacity: int, obs_dim: int, action_dim: int,
-                 extras: Mapping[str, int] | None = None) -> None:
+    def __init__(
+        self, capacity: int, obs_dim: int, action_dim: int, extras: Mapping[str, int] | None = None
+    ) -> None:
         if capacity < 2:
             raise ValueError(f"capacity must be >= 2, got {capacity}")
         self.capacity, self.obs_dim, self.action_dim = int(capacity), int(obs_dim), int(action_dim)
@@ -62,8 +63,9 @@ class EpisodeReplayBuffer:
         self.actions = np.zeros((capacity, action_dim), np.float32)  # lazily paged
         self.rewards = np.zeros(capacity, np.float32)
         self.terminated = np.zeros(capacity, np.float32)
-        self.extras = {name: np.zeros((capacity, size), np.float32)
-                       for name, size in (extras or {}).items()}
+        self.extras = {
+            name: np.zeros((capacity, size), np.float32) for name, size in (extras or {}).items()
+        }
         self.episode = np.full(capacity, -1, np.int64)  # episode id of each row
         self.index = np.zeros(capacity, np.int64)  # row's step within its episode
         self.head = 0  # next row to write
@@ -75,8 +77,15 @@ class EpisodeReplayBuffer:
     @property
     def bytes_per_transition(self) -> int:
         """Storage bytes per row (one row per transition, plus one per episode)."""
-        arrays = [self.obs, self.actions, self.rewards, self.terminated, self.episode,
-                  self.index, *self.extras.values()]
+        arrays = [
+            self.obs,
+            self.actions,
+            self.rewards,
+            self.terminated,
+            self.episode,
+            self.index,
+            *self.extras.values(),
+        ]
         return sum(a.itemsize * (a.size // self.capacity) for a in arrays)
 
     def _write(self, obs: np.ndarray, step: int) -> None:
@@ -101,14 +110,21 @@ class EpisodeReplayBuffer:
         self._step = 0
         self._write(obs, 0)
 
-    def add(self, action: np.ndarray, reward: float, terminated: bool, next_obs: np.ndarray,
-            **extras: np.ndarray) -> None:
+    def add(
+        self,
+        action: np.ndarray,
+        reward: float,
+        terminated: bool,
+        next_obs: np.ndarray,
+        **extras: np.ndarray,
+    ) -> None:
         """Record the transition from the last stored observation; `next_obs` becomes the last."""
         if not self._open:
             raise RuntimeError("call start_episode(obs) before add()")
         if set(extras) != set(self.extras):
-            raise ValueError(f"extras {sorted(extras)} do not match the buffer's "
-                             f"{sorted(self.extras)}")
+            raise ValueError(
+                f"extras {sorted(extras)} do not match the buffer's {sorted(self.extras)}"
+            )
         row = (self.head - 1) % self.capacity
         self.actions[row] = np.asarray(action, np.float32).reshape(self.action_dim)
         self.rewards[row] = reward
@@ -132,9 +148,12 @@ class EpisodeReplayBuffer:
     def _valid(self, starts: np.ndarray, horizon: int) -> np.ndarray:
         ends = (starts + horizon) % self.capacity
         written = ends < self.size if self.size < self.capacity else np.ones_like(starts, bool)
-        return (written & (self.episode[starts] == self.episode[ends])
-                & (self.index[ends] == self.index[starts] + horizon)
-                & (self.episode[starts] >= 0))
+        return (
+            written
+            & (self.episode[starts] == self.episode[ends])
+            & (self.index[ends] == self.index[starts] + horizon)
+            & (self.episode[starts] >= 0)
+        )
 
     def sample(self, batch_size: int, horizon: int, rng: np.random.Generator) -> Batch:
         """`batch_size` uniform sub-trajectories of `horizon` transitions within one episode."""
@@ -155,8 +174,9 @@ class EpisodeReplayBuffer:
             extras={name: array[steps] for name, array in self.extras.items()},
         )
 
-    def sample_sequences(self, batch_size: int, length: int, rng: np.random.Generator
-                         ) -> SequenceBatch:
+    def sample_sequences(
+        self, batch_size: int, length: int, rng: np.random.Generator
+    ) -> SequenceBatch:
         """`batch_size` windows of `length` steps starting at uniform rows, padded (and masked)
         past their episode's end — for sequence models (DreamerV3), which must also replay
         episodes shorter than the window: a humanoid that falls within 64 steps."""
@@ -174,26 +194,43 @@ class EpisodeReplayBuffer:
         mask = written & (episode[rows] == episode[starts]) & (index[rows] == index[starts] + steps)
         mask = np.logical_and.accumulate(mask, axis=0)
         prev_written = np.ones_like(prev, bool) if full else prev < size
-        has_prev = mask & prev_written & (episode[prev] == episode[rows]) & (
-            index[prev] + 1 == index[rows])
+        has_prev = (
+            mask
+            & prev_written
+            & (episode[prev] == episode[rows])
+            & (index[prev] + 1 == index[rows])
+        )
         obs = np.where(mask[..., None], self.obs[rows], 0.0).astype(np.float32)
-        prev_action = np.where(has_prev[..., None] & (steps[..., None] > 0), self.actions[prev],
-                               0.0).astype(np.float32)  # step 0 starts from a zero action
+        prev_action = np.where(
+            has_prev[..., None] & (steps[..., None] > 0), self.actions[prev], 0.0
+        ).astype(np.float32)  # step 0 starts from a zero action
         reward = np.where(has_prev, self.rewards[prev], 0.0).astype(np.float32)
         terminal = np.where(has_prev, self.terminated[prev], 0.0).astype(np.float32)
-        return SequenceBatch(obs, prev_action, reward, terminal, mask.astype(np.float32),
-                             has_prev.astype(np.float32))
+        return SequenceBatch(
+            obs, prev_action, reward, terminal, mask.astype(np.float32), has_prev.astype(np.float32)
+        )
 
     # --- checkpointing --------------------------------------------------------------------------
     def state(self) -> tuple[dict[str, np.ndarray], dict[str, int | bool]]:
-        arrays = {"obs": self.obs, "actions": self.actions, "rewards": self.rewards,
-                  "terminated": self.terminated, "episode": self.episode, "index": self.index,
-                  **{f"extra/{k}": v for k, v in self.extras.items()}}
+        arrays = {
+            "obs": self.obs,
+            "actions": self.actions,
+            "rewards": self.rewards,
+            "terminated": self.terminated,
+            "episode": self.episode,
+            "index": self.index,
+            **{f"extra/{k}": v for k, v in self.extras.items()},
+        }
         n = self.size
         arrays = {k: v[:n] for k, v in arrays.items()}  # a full ring is stored whole
-        meta = {"capacity": self.capacity, "head": self.head, "size": self.size,
-                "episodes": self.episodes, "transitions": self.transitions,
-                "open": False}
+        meta = {
+            "capacity": self.capacity,
+            "head": self.head,
+            "size": self.size,
+            "episodes": self.episodes,
+            "transitions": self.transitions,
+            "open": False,
+        }
         return arrays, meta
 
     def load_state(self, arrays: Mapping[str, np.ndarray], meta: Mapping[str, int]) -> None:

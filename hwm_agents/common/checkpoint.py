@@ -97,8 +97,11 @@ def save_checkpoint(
     tensor_path.parent.mkdir(parents=True, exist_ok=True)
     flat: dict[str, torch.Tensor] = {}
     for key, value in tensors.items():
-        tensor = torch.from_numpy(np.ascontiguousarray(value)) if isinstance(value, np.ndarray) \
+        tensor = (
+            torch.from_numpy(np.ascontiguousarray(value))
+            if isinstance(value, np.ndarray)
             else value
+        )
         if not isinstance(tensor, torch.Tensor):
             raise TypeError(f"checkpoint entry {key!r} is {type(value).__name__}, not a tensor")
         flat[key] = tensor.detach().to("cpu").contiguous().clone()
@@ -179,7 +182,7 @@ def load_optimizer_state(
     lead = prefix + "/"
     for name, value in tensors.items():
         if name.startswith(lead):
-            param_id, key = name[len(lead):].split("/", 1)
+            param_id, key = name[len(lead) :].split("/", 1)
             state.setdefault(int(param_id), {})[key] = value
     for param_id, entries in meta.get("scalars", {}).items():
         state.setdefault(int(param_id), {}).update(entries)

@@ -111,8 +111,9 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def task_sections(path: str | Path, data: Mapping[str, Any], tasks: Iterable[str],
-                  other_keys: Iterable[str] = ()) -> dict[str, dict[str, Any]]:
+def task_sections(
+    path: str | Path, data: Mapping[str, Any], tasks: Iterable[str], other_keys: Iterable[str] = ()
+) -> dict[str, dict[str, Any]]:
     """A per-task config file's sections (`default:` and one per task), checked: every key a
     section name (or one of `other_keys`, which the caller has taken out), every section a
     mapping. Merge them for a task with `for_task`."""
@@ -120,8 +121,9 @@ def task_sections(path: str | Path, data: Mapping[str, Any], tasks: Iterable[str
     unknown = set(data) - {"default", *tasks}
     if unknown:
         names = ", ".join(repr(k) for k in (*other_keys, "default"))
-        raise ConfigError(f"{path}: unknown sections {sorted(unknown)}; use {names} or a task "
-                          f"of {tasks}")
+        raise ConfigError(
+            f"{path}: unknown sections {sorted(unknown)}; use {names} or a task of {tasks}"
+        )
     for key, section in data.items():
         if not isinstance(section or {}, dict):
             raise ConfigError(f"{path}: section {key!r} must be a mapping of config keys")

@@ -14,7 +14,7 @@ DEVICES = ("auto", "cpu", "cuda")
 
 
 def resolve_device(device: str) -> torch.device:
-    """"auto" → CUDA when torch sees a GPU, else the CPU; "cuda" without a GPU is an error."""
+    """ "auto" → CUDA when torch sees a GPU, else the CPU; "cuda" without a GPU is an error."""
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if device.startswith("cuda"):
@@ -37,8 +37,10 @@ def cpu_has_native_bf16() -> bool | None:
         text = Path("/proc/cpuinfo").read_text()
     except OSError:
         return None
-    flags = next((line.split(":", 1)[1].split() for line in text.splitlines()
-                  if line.startswith("flags")), None)
+    flags = next(
+        (line.split(":", 1)[1].split() for line in text.splitlines() if line.startswith("flags")),
+        None,
+    )
     return None if flags is None else any(flag in flags for flag in BF16_CPU_FLAGS)
 
 
@@ -46,9 +48,12 @@ def warn_if_bf16_is_emulated(bf16: bool, device: torch.device) -> None:
     """bf16 autocast pays only with native bf16 units: emulated, it ran 15-30× slower than fp32
     (TD-MPC2 on an AVX2-only AMD EPYC, `benchmarks/agent_speed.py`, 2026-12-16)."""
     if bf16 and device.type == "cpu" and cpu_has_native_bf16() is False:
-        warnings.warn("bf16=True on a CPU without AMX or AVX512-BF16: bfloat16 matmuls are "
-                      "emulated there and many times slower than float32; use bf16=False",
-                      RuntimeWarning, stacklevel=3)
+        warnings.warn(
+            "bf16=True on a CPU without AMX or AVX512-BF16: bfloat16 matmuls are "
+            "emulated there and many times slower than float32; use bf16=False",
+            RuntimeWarning,
+            stacklevel=3,
+        )
 
 
 def seed_everything(seed: int) -> np.random.Generator:

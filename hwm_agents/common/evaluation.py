@@ -32,13 +32,22 @@ class EvalResult:
         return float(np.mean(self.successes))
 
     def summary(self) -> dict[str, float]:
-        return {"return_mean": self.mean_return, "return_std": self.std_return,
-                "length_mean": float(np.mean(self.lengths)), "success_rate": self.success_rate,
-                "episodes": len(self.returns)}
+        return {
+            "return_mean": self.mean_return,
+            "return_std": self.std_return,
+            "length_mean": float(np.mean(self.lengths)),
+            "success_rate": self.success_rate,
+            "episodes": len(self.returns),
+        }
 
 
-def run_episodes(env: gym.Env, act: Callable[[np.ndarray], np.ndarray], episodes: int,
-                 seed: int = 0, reset: Callable[[], None] | None = None) -> EvalResult:
+def run_episodes(
+    env: gym.Env,
+    act: Callable[[np.ndarray], np.ndarray],
+    episodes: int,
+    seed: int = 0,
+    reset: Callable[[], None] | None = None,
+) -> EvalResult:
     """Run `episodes` episodes seeded `seed, seed+1, ...`; `act(obs)` picks each action.
 
     `reset` (optional) is called before each episode, e.g. to clear an agent's planner state.

@@ -31,7 +31,8 @@ class CSVLogger:
             raise ValueError(f"{self.path}: columns {sorted(unknown)} are not in its header")
         with open(self.path, "a", newline="") as f:
             csv.DictWriter(f, self.fields).writerow(
-                {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+                {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()}
+            )
 
 
 class Progress:
@@ -42,8 +43,14 @@ class Progress:
         if enabled:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=initial, desc=desc, unit="step",
-                            dynamic_ncols=True, smoothing=0.05)
+            self.bar = tqdm(
+                total=total,
+                initial=initial,
+                desc=desc,
+                unit="step",
+                dynamic_ncols=True,
+                smoothing=0.05,
+            )
 
     def update(self, steps: int = 1, **postfix: float) -> None:
         if self.bar is not None:

@@ -65,8 +65,13 @@ class ReplayAgent(Agent):
         """Called with the first observation of every training episode."""
         self.reset()
 
-    def learn(self, total_steps: int, callback: Callback | None = None,
-              log_dir: str | Path | None = None, progress: bool = False) -> ReplayAgent:
+    def learn(
+        self,
+        total_steps: int,
+        callback: Callback | None = None,
+        log_dir: str | Path | None = None,
+        progress: bool = False,
+    ) -> ReplayAgent:
         """Collect and update until `total_steps` env steps in all."""
         check_total_steps(total_steps)
         logger = CSVLogger(Path(log_dir) / "train.csv") if log_dir is not None else None
@@ -78,13 +83,15 @@ class ReplayAgent(Agent):
             while self.num_timesteps < total_steps:
                 if self._obs is None:
                     self._obs, _ = self.env.reset(
-                        seed=self.seed * EPISODE_SEED_STRIDE + self.num_episodes)
+                        seed=self.seed * EPISODE_SEED_STRIDE + self.num_episodes
+                    )
                     self.buffer.start_episode(self._obs)
                     self._on_episode_start(self._obs)
                     self._episode_return, self._episode_length = 0.0, 0
                 action, extras = self._collect_action(self._obs)
                 next_obs, reward, terminated, truncated, _ = self.env.step(
-                    self.rescaler.to_env(action))
+                    self.rescaler.to_env(action)
+                )
                 self.buffer.add(action, float(reward), bool(terminated), next_obs, **extras)
                 self.num_timesteps += 1
                 self._episode_return += float(reward)
@@ -101,8 +108,13 @@ class ReplayAgent(Agent):
                 self._obs = None
                 self.num_episodes += 1
                 metrics = {k: v / count for k, v in sums.items()} if count else {}
-                event = TrainEvent(self.num_timesteps, self.num_episodes, self._episode_return,
-                                   self._episode_length, metrics)
+                event = TrainEvent(
+                    self.num_timesteps,
+                    self.num_episodes,
+                    self._episode_return,
+                    self._episode_length,
+                    metrics,
+                )
                 if logger is not None:
                     logger.log(self._episode_row(event, time.time() - started))
                 bar.update(0, ret=self._episode_return)
@@ -114,27 +126,37 @@ class ReplayAgent(Agent):
         return self
 
     def _episode_row(self, event: TrainEvent, wall_s: float) -> dict[str, Any]:
-        return {"step": event.step, "episode": event.episode, "return": event.episode_return,
-                "length": event.episode_length, "updates": self.num_updates, "wall_s": wall_s,
-                **{k: event.metrics.get(k, math.nan) for k in self.METRICS}}
+        return {
+            "step": event.step,
+            "episode": event.episode,
+            "return": event.episode_return,
+            "length": event.episode_length,
+            "updates": self.num_updates,
+            "wall_s": wall_s,
+            **{k: event.metrics.get(k, math.nan) for k in self.METRICS},
+        }
 
     def _replay_state(self, include_buffer: bool) -> tuple[dict[str, Any], dict[str, Any]]:
         """What every replay agent checkpoints besides its networks: kind, config, dimensions,
         counters, RNG streams and (optionally) the buffer, as (tensors, meta)."""
         tensors: dict[str, Any] = {"torch_rng": torch.get_rng_state()}
         meta: dict[str, Any] = {
-            "kind": self.KIND, "config": to_dict(self.config), "obs_dim": self.obs_dim,
-            "action_dim": self.action_dim, "num_timesteps": self.num_timesteps,
-            "num_updates": self.num_updates, "num_episodes": self.num_episodes,
-            "rng": self.rng.bit_generator.state, "buffer": None,
+            "kind": self.KIND,
+            "config": to_dict(self.config),
+            "obs_dim": self.obs_dim,
+            "action_dim": self.action_dim,
+            "num_timesteps": self.num_timesteps,
+            "num_updates": self.num_updates,
+            "num_episodes": self.num_episodes,
+            "rng": self.rng.bit_generator.state,
+            "buffer": None,
         }
         if include_buffer:
             arrays, meta["buffer"] = self.buffer.state()
             tensors.update({f"buffer/{k}": v for k, v in arrays.items()})
         return tensors, meta
 
-    def _restore_replay_state(self, tensors: dict[str, torch.Tensor],
-                              meta: dict[str, Any]) -> None:
+    def _restore_replay_state(self, tensors: dict[str, torch.Tensor], meta: dict[str, Any]) -> None:
         """Inverse of `_replay_state`; the episode in progress is not saved: learning starts one."""
         torch.set_rng_state(tensors["torch_rng"])
         self.rng.bit_generator.state = meta["rng"]
@@ -142,7 +164,10 @@ class ReplayAgent(Agent):
         self.num_updates = int(meta["num_updates"])
         self.num_episodes = int(meta["num_episodes"])
         if meta.get("buffer"):
-            arrays = {k[len("buffer/"):]: v.numpy() for k, v in tensors.items()
-                      if k.startswith("buffer/")}
+            arrays = {
+                k[len("buffer/") :]: v.numpy()
+                for k, v in tensors.items()
+                if k.startswith("buffer/")
+            }
             self.buffer.load_state(arrays, meta["buffer"])
         self._obs = None

@@ -31,8 +31,9 @@ def soft_ce(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 class TwoHot:
     """Two-hot encoding on `num_bins` evenly spaced bins over [vmin, vmax] in symlog space."""
 
-    def __init__(self, num_bins: int, vmin: float, vmax: float,
-                 device: torch.device | str = "cpu") -> None:
+    def __init__(
+        self, num_bins: int, vmin: float, vmax: float, device: torch.device | str = "cpu"
+    ) -> None:
         if num_bins < 2 or not vmin < vmax:
             raise ValueError(f"need num_bins >= 2 and vmin < vmax, got {num_bins}, {vmin}, {vmax}")
         self.num_bins, self.vmin, self.vmax = num_bins, float(vmin), float(vmax)

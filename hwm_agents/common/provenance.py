@@ -17,10 +17,21 @@ def git_commit() -> str:
     """The checkout's commit (with `-dirty` if it has uncommitted changes), or `unknown`."""
     root = Path(__file__).resolve().parents[2]
     try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
-                              text=True, check=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=root, capture_output=True, text=True, timeout=10).stdout
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return head + ("-dirty" if dirty.strip() else "")
@@ -40,9 +51,12 @@ def hardware() -> dict[str, object]:
         pass
     from hwm_agents.common.device import cpu_has_native_bf16
 
-    info: dict[str, object] = {"cpu": cpu, "cpu_count": _cpu_count(),
-                               "platform": platform.platform(),
-                               "bf16_native": cpu_has_native_bf16()}
+    info: dict[str, object] = {
+        "cpu": cpu,
+        "cpu_count": _cpu_count(),
+        "platform": platform.platform(),
+        "bf16_native": cpu_has_native_bf16(),
+    }
     try:
         pages = Path("/proc/meminfo").read_text().split()
         info["memory_gib"] = round(int(pages[1]) / 2**20, 1)
@@ -82,5 +96,9 @@ def command_line() -> str:
 
 
 def provenance() -> dict[str, object]:
-    return {"commit": git_commit(), "command": command_line(), "hardware": hardware(),
-            "packages": package_versions()}
+    return {
+        "commit": git_commit(),
+        "command": command_line(),
+        "hardware": hardware(),
+        "packages": package_versions(),
+    }

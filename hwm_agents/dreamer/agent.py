@@ -69,17 +69,28 @@ class DreamerV3(ReplayAgent):
     """
 
     KIND = KIND
-    METRICS = ("model_loss", "actor_loss", "critic_loss", "rec", "reward", "cont", "kl",
-               "imag_return", "return_scale", "entropy", "value")
+    METRICS = (
+        "model_loss",
+        "actor_loss",
+        "critic_loss",
+        "rec",
+        "reward",
+        "cont",
+        "kl",
+        "imag_return",
+        "return_scale",
+        "entropy",
+        "value",
+    )
 
-    def __init__(self, env: gym.Env, config: DreamerConfig | None = None,
-                 **overrides: Any) -> None:
+    def __init__(self, env: gym.Env, config: DreamerConfig | None = None, **overrides: Any) -> None:
         obs_dim, action_dim = check_box_env(env)
         base = config if config is not None else DreamerConfig()
         if not isinstance(base, DreamerConfig):
             raise TypeError(f"config must be a DreamerConfig, got {type(base).__name__}")
-        self.config = from_dict(DreamerConfig, {**to_dict(base), **overrides}) if overrides \
-            else base
+        self.config = (
+            from_dict(DreamerConfig, {**to_dict(base), **overrides}) if overrides else base
+        )
         self.env = env
         self.obs_dim, self.action_dim = obs_dim, action_dim
         self.cfg = cfg = self.config.resolved()
@@ -90,20 +101,24 @@ class DreamerV3(ReplayAgent):
         self.rng = seed_everything(cfg.seed)
         self.model = WorldModel(cfg, obs_dim, action_dim).to(self.device)
         feat = self.model.feat_dim
-        self.actor = Actor(feat, action_dim, cfg.units, cfg.layers, cfg.min_std,
-                           cfg.max_std).to(self.device)
-        self.critic = Head(feat, cfg.num_bins, cfg.units, cfg.layers, outscale=0.0
-                           ).to(self.device)
+        self.actor = Actor(feat, action_dim, cfg.units, cfg.layers, cfg.min_std, cfg.max_std).to(
+            self.device
+        )
+        self.critic = Head(feat, cfg.num_bins, cfg.units, cfg.layers, outscale=0.0).to(self.device)
         self.slow_critic = copy.deepcopy(self.critic).requires_grad_(False)
-        self.model_optim = torch.optim.Adam(self.model.parameters(), lr=cfg.model_lr,
-                                            eps=cfg.model_eps)
-        self.actor_optim = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr,
-                                            eps=cfg.ac_eps)
-        self.critic_optim = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr,
-                                             eps=cfg.ac_eps)
+        self.model_optim = torch.optim.Adam(
+            self.model.parameters(), lr=cfg.model_lr, eps=cfg.model_eps
+        )
+        self.actor_optim = torch.optim.Adam(
+            self.actor.parameters(), lr=cfg.actor_lr, eps=cfg.ac_eps
+        )
+        self.critic_optim = torch.optim.Adam(
+            self.critic.parameters(), lr=cfg.critic_lr, eps=cfg.ac_eps
+        )
         self.two_hot = TwoHot(cfg.num_bins, cfg.vmin, cfg.vmax, self.device)
-        self.retnorm = ReturnNormalizer(cfg.retnorm_decay, cfg.retnorm_low, cfg.retnorm_high,
-                                        cfg.retnorm_limit, self.device)
+        self.retnorm = ReturnNormalizer(
+            cfg.retnorm_decay, cfg.retnorm_low, cfg.retnorm_high, cfg.retnorm_limit, self.device
+        )
         self.rescaler = ActionRescaler(env.action_space)
         self.buffer = EpisodeReplayBuffer(cfg.buffer_size, obs_dim, action_dim)
         self.updates_per_step = cfg.train_ratio / (cfg.batch_size * cfg.seq_len)
@@ -120,8 +135,10 @@ class DreamerV3(ReplayAgent):
         return torch.autocast(self.device.type, dtype=torch.bfloat16)
 
     def _tensors(self, batch: SequenceBatch) -> dict[str, torch.Tensor]:
-        return {name: torch.from_numpy(getattr(batch, name)).to(self.device, non_blocking=True)
-                for name in ("obs", "prev_action", "reward", "terminal", "mask", "has_prev")}
+        return {
+            name: torch.from_numpy(getattr(batch, name)).to(self.device, non_blocking=True)
+            for name in ("obs", "prev_action", "reward", "terminal", "mask", "has_prev")
+        }
 
     # --- acting ---------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -129,8 +146,9 @@ class DreamerV3(ReplayAgent):
         self._state = None
 
     @torch.no_grad()
-    def _policy(self, obs: np.ndarray, state: tuple[torch.Tensor, ...] | None,
-                deterministic: bool) -> tuple[np.ndarray, tuple[torch.Tensor, ...]]:
+    def _policy(
+        self, obs: np.ndarray, state: tuple[torch.Tensor, ...] | None, deterministic: bool
+    ) -> tuple[np.ndarray, tuple[torch.Tensor, ...]]:
         """Filter one observation into the recurrent state (h, z, last action) and act on it."""
         x = torch.as_tensor(np.asarray(obs, np.float32), device=self.device)
         if x.shape != (self.obs_dim,):
@@ -160,9 +178,9 @@ class DreamerV3(ReplayAgent):
         return self.rescaler.to_env(self.act_normalized(obs, deterministic))
 
     # --- learning -------------------------------------------------------------------------------
-    def _world_model_loss(self, data: dict[str, torch.Tensor]
-                          ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor,
-                                     dict[str, torch.Tensor]]:
+    def _world_model_loss(
+        self, data: dict[str, torch.Tensor]
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """Total loss rec + rew + con + 0.5 dyn + 0.1 rep (masked means over valid steps), the
         posterior states (h, z) of every step, and the terms. Inputs are (T, B, ·)."""
         cfg, m = self.cfg, self.model
@@ -174,19 +192,27 @@ class DreamerV3(ReplayAgent):
         rec = (m.decoder(feat).float() - symlog(data["obs"])).pow(2).sum(-1)
         reward = soft_ce(m.reward(feat).float(), self.two_hot.encode(data["reward"]))
         cont = F.binary_cross_entropy_with_logits(
-            m.cont(feat).float().squeeze(-1), 1.0 - data["terminal"], reduction="none")
+            m.cont(feat).float().squeeze(-1), 1.0 - data["terminal"], reduction="none"
+        )
         steps, known = mask.sum().clamp(min=1.0), has_prev.sum().clamp(min=1.0)
-        terms = {"rec": (rec * mask).sum() / steps, "dyn": (dyn * mask).sum() / steps,
-                 "rep": (rep * mask).sum() / steps, "kl": (kl * mask).sum() / steps,
-                 "reward": (reward * has_prev).sum() / known,
-                 "cont": (cont * has_prev).sum() / known}
-        total = (cfg.rec_scale * terms["rec"] + cfg.reward_scale * terms["reward"]
-                 + cfg.cont_scale * terms["cont"] + cfg.dyn_scale * terms["dyn"]
-                 + cfg.rep_scale * terms["rep"])
+        terms = {
+            "rec": (rec * mask).sum() / steps,
+            "dyn": (dyn * mask).sum() / steps,
+            "rep": (rep * mask).sum() / steps,
+            "kl": (kl * mask).sum() / steps,
+            "reward": (reward * has_prev).sum() / known,
+            "cont": (cont * has_prev).sum() / known,
+        }
+        total = (
+            cfg.rec_scale * terms["rec"]
+            + cfg.reward_scale * terms["reward"]
+            + cfg.cont_scale * terms["cont"]
+            + cfg.dyn_scale * terms["dyn"]
+            + cfg.rep_scale * terms["rep"]
+        )
         return total, h, z, terms
 
-    def _imagine(self, h: torch.Tensor, z: torch.Tensor
-                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    def _imagine(self, h: torch.Tensor, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Roll the actor through the prior for `imag_horizon` steps from (h, z) (N starts):
         features (H+1, N, F) and policy entropies (H, N), differentiable w.r.t. the actor."""
         rssm = self.model.rssm
@@ -200,8 +226,9 @@ class DreamerV3(ReplayAgent):
             entropies.append(normal_entropy(std))
         return torch.stack(feats), torch.stack(entropies)
 
-    def _behavior_losses(self, h: torch.Tensor, z: torch.Tensor, terminal: torch.Tensor
-                         ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+    def _behavior_losses(
+        self, h: torch.Tensor, z: torch.Tensor, terminal: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """Actor and critic losses from imagined rollouts of the detached starts (h, z)."""
         cfg, m = self.cfg, self.model
         feats, entropy = self._imagine(h, z)
@@ -221,26 +248,33 @@ class DreamerV3(ReplayAgent):
         critic_ce = soft_ce(logits, self.two_hot.encode(ret.detach()))
         slow_ce = soft_ce(logits, self.two_hot.encode(slow))
         critic_loss = (weight * (critic_ce + cfg.slowreg * slow_ce)).mean()
-        terms = {"imag_return": ret.detach().mean(), "imag_reward": reward.detach().mean(),
-                 "return_scale": scale, "entropy": entropy.detach().mean(),
-                 "value": value.detach().mean()}
+        terms = {
+            "imag_return": ret.detach().mean(),
+            "imag_reward": reward.detach().mean(),
+            "return_scale": scale,
+            "entropy": entropy.detach().mean(),
+            "value": value.detach().mean(),
+        }
         return actor_loss, critic_loss, terms
 
-    def _starts(self, h: torch.Tensor, z: torch.Tensor, data: dict[str, torch.Tensor]
-                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def _starts(
+        self, h: torch.Tensor, z: torch.Tensor, data: dict[str, torch.Tensor]
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Up to `imag_starts` valid posterior states, detached, and whether each is terminal."""
         valid = data["mask"].flatten().nonzero().squeeze(-1)
         if valid.numel() > self.cfg.imag_starts:
-            pick = torch.randperm(valid.numel(), device=self.device)[:self.cfg.imag_starts]
+            pick = torch.randperm(valid.numel(), device=self.device)[: self.cfg.imag_starts]
             valid = valid[pick]
-        return (h.flatten(0, 1)[valid].detach(), z.flatten(0, 1)[valid].detach(),
-                data["terminal"].flatten()[valid])
+        return (
+            h.flatten(0, 1)[valid].detach(),
+            z.flatten(0, 1)[valid].detach(),
+            data["terminal"].flatten()[valid],
+        )
 
     def update(self) -> dict[str, float]:
         """One world-model step, then one actor and one critic step on imagined rollouts."""
         cfg = self.cfg
-        data = self._tensors(self.buffer.sample_sequences(cfg.batch_size, cfg.seq_len,
-                                              self.rng))
+        data = self._tensors(self.buffer.sample_sequences(cfg.batch_size, cfg.seq_len, self.rng))
         with self._autocast():
             wm_loss, h, z, wm_terms = self._world_model_loss(data)
         self.model_optim.zero_grad(set_to_none=True)
@@ -257,17 +291,24 @@ class DreamerV3(ReplayAgent):
         self.actor_optim.step()
         self.critic_optim.zero_grad(set_to_none=True)
         critic_loss.backward()
-        critic_norm = torch.nn.utils.clip_grad_norm_(self.critic.parameters(),
-                                                     cfg.critic_grad_clip)
+        critic_norm = torch.nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.critic_grad_clip)
         self.critic_optim.step()
         with torch.no_grad():
-            torch._foreach_lerp_(list(self.slow_critic.parameters()),
-                                 list(self.critic.parameters()), cfg.slow_critic_fraction)
+            torch._foreach_lerp_(
+                list(self.slow_critic.parameters()),
+                list(self.critic.parameters()),
+                cfg.slow_critic_fraction,
+            )
         self.num_updates += 1
-        return {"model_loss": float(wm_loss.detach()), "actor_loss": float(actor_loss.detach()),
-                "critic_loss": float(critic_loss.detach()), "model_grad_norm": float(model_norm),
-                "actor_grad_norm": float(actor_norm), "critic_grad_norm": float(critic_norm),
-                **{k: float(v.detach()) for k, v in {**wm_terms, **ac_terms}.items()}}
+        return {
+            "model_loss": float(wm_loss.detach()),
+            "actor_loss": float(actor_loss.detach()),
+            "critic_loss": float(critic_loss.detach()),
+            "model_grad_norm": float(model_norm),
+            "actor_grad_norm": float(actor_norm),
+            "critic_grad_norm": float(critic_norm),
+            **{k: float(v.detach()) for k, v in {**wm_terms, **ac_terms}.items()},
+        }
 
     def _updates_due(self) -> int:
         """Updates owed after this env step: none in the prefill, `pretrain_updates` extra when
@@ -312,8 +353,7 @@ class DreamerV3(ReplayAgent):
     @classmethod
     def load(cls, path: str | Path, env: gym.Env, **runtime: Any) -> DreamerV3:
         """Rebuild from `save()`; `runtime` may change device/bf16/threads only."""
-        tensors, meta = read_agent_checkpoint(path, KIND, env, runtime, RUNTIME_KEYS,
-                                              ("config",))
+        tensors, meta = read_agent_checkpoint(path, KIND, env, runtime, RUNTIME_KEYS, ("config",))
         agent = cls(env, from_dict(DreamerConfig, {**meta["config"], **runtime}))
         agent._restore(tensors, meta)
         return agent
@@ -321,8 +361,9 @@ class DreamerV3(ReplayAgent):
     def _restore(self, tensors: dict[str, torch.Tensor], meta: dict[str, Any]) -> None:
         for name in ("model", "actor", "critic", "slow_critic"):
             lead = name + "/"
-            getattr(self, name).load_state_dict({k[len(lead):]: v for k, v in tensors.items()
-                                                 if k.startswith(lead)})
+            getattr(self, name).load_state_dict(
+                {k[len(lead) :]: v for k, v in tensors.items() if k.startswith(lead)}
+            )
         for name in ("model_optim", "actor_optim", "critic_optim"):
             load_optimizer_state(name, getattr(self, name), tensors, meta[name])
         self.retnorm.low.copy_(tensors["retnorm/low"].to(self.device))
@@ -332,10 +373,12 @@ class DreamerV3(ReplayAgent):
         self._state = self._train_state = None
 
     def __repr__(self) -> str:
-        params = sum(p.numel() for m in (self.model, self.actor, self.critic)
-                     for p in m.parameters())
+        params = sum(
+            p.numel() for m in (self.model, self.actor, self.critic) for p in m.parameters()
+        )
         cfg = self.cfg
-        return (f"DreamerV3({cfg.preset}: {params / 1e6:.2f}M params, deter={cfg.deter}, "
-                f"latents={cfg.stoch}x{cfg.classes}, train_ratio={cfg.train_ratio:g}, "
-                f"device={self.device}, steps={self.num_timesteps})")
-
+        return (
+            f"DreamerV3({cfg.preset}: {params / 1e6:.2f}M params, deter={cfg.deter}, "
+            f"latents={cfg.stoch}x{cfg.classes}, train_ratio={cfg.train_ratio:g}, "
+            f"device={self.device}, steps={self.num_timesteps})"
+        )

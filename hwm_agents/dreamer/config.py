@@ -17,15 +17,48 @@ from typing import Any, Literal
 # starts); "medium" is the size of HumanoidBench's DreamerV3 (deter 1024, units 640, 3 layers,
 # train_ratio 64) and wants a GPU.
 PRESETS: dict[str, dict[str, Any]] = {
-    "tiny": dict(deter=128, units=64, classes=4, layers=1, train_ratio=128.0,
-                 prefill_steps=400, imag_starts=128, batch_size=16, seq_len=32,
-                 model_lr=1e-3, actor_lr=3e-4, critic_lr=1e-3),
-    "small": dict(deter=512, units=256, classes=16, layers=2, train_ratio=256.0,
-                  prefill_steps=1024, imag_starts=256, batch_size=16, seq_len=64,
-                  model_lr=1e-4, actor_lr=3e-5, critic_lr=3e-5),
-    "medium": dict(deter=1024, units=640, classes=32, layers=3, train_ratio=64.0,
-                   prefill_steps=1024, imag_starts=1024, batch_size=16, seq_len=64,
-                   model_lr=1e-4, actor_lr=3e-5, critic_lr=3e-5),
+    "tiny": dict(
+        deter=128,
+        units=64,
+        classes=4,
+        layers=1,
+        train_ratio=128.0,
+        prefill_steps=400,
+        imag_starts=128,
+        batch_size=16,
+        seq_len=32,
+        model_lr=1e-3,
+        actor_lr=3e-4,
+        critic_lr=1e-3,
+    ),
+    "small": dict(
+        deter=512,
+        units=256,
+        classes=16,
+        layers=2,
+        train_ratio=256.0,
+        prefill_steps=1024,
+        imag_starts=256,
+        batch_size=16,
+        seq_len=64,
+        model_lr=1e-4,
+        actor_lr=3e-5,
+        critic_lr=3e-5,
+    ),
+    "medium": dict(
+        deter=1024,
+        units=640,
+        classes=32,
+        layers=3,
+        train_ratio=64.0,
+        prefill_steps=1024,
+        imag_starts=1024,
+        batch_size=16,
+        seq_len=64,
+        model_lr=1e-4,
+        actor_lr=3e-5,
+        critic_lr=3e-5,
+    ),
 }
 
 
@@ -89,8 +122,7 @@ class DreamerConfig:
         for key in ("stoch", "num_bins", "imag_horizon", "buffer_size"):
             if getattr(self, key) < 1:
                 raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
-        for key in ("deter", "units", "classes", "layers", "imag_starts", "batch_size",
-                    "threads"):
+        for key in ("deter", "units", "classes", "layers", "imag_starts", "batch_size", "threads"):
             value = getattr(self, key)
             if value is not None and value < 1:
                 raise ValueError(f"{key} must be >= 1, got {value}")
@@ -115,19 +147,23 @@ class DreamerConfig:
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise ValueError(f"{key} must be in [0, 1], got {getattr(self, key)}")
         if not 0.0 <= self.retnorm_low < self.retnorm_high <= 100.0:
-            raise ValueError(f"need 0 <= retnorm_low < retnorm_high <= 100, got "
-                             f"{self.retnorm_low}, {self.retnorm_high}")
+            raise ValueError(
+                f"need 0 <= retnorm_low < retnorm_high <= 100, got "
+                f"{self.retnorm_low}, {self.retnorm_high}"
+            )
         if not 0.0 < self.min_std < self.max_std:
             raise ValueError(f"need 0 < min_std < max_std, got {self.min_std}, {self.max_std}")
         if not self.vmin < self.vmax or self.num_bins < 2:
-            raise ValueError(f"need vmin < vmax and num_bins >= 2, got {self.vmin}, "
-                             f"{self.vmax}, {self.num_bins}")
+            raise ValueError(
+                f"need vmin < vmax and num_bins >= 2, got {self.vmin}, {self.vmax}, {self.num_bins}"
+            )
 
     def resolved(self) -> DreamerConfig:
         """Every `None` field filled in from the preset."""
         preset = PRESETS[self.preset]
-        return replace(self, **{key: value for key, value in preset.items()
-                                if getattr(self, key) is None})
+        return replace(
+            self, **{key: value for key, value in preset.items() if getattr(self, key) is None}
+        )
 
     @property
     def updates_per_step(self) -> float:

@@ -14,8 +14,9 @@ def categorical_kl(p_logits: torch.Tensor, q_logits: torch.Tensor) -> torch.Tens
     return (p_logits.exp() * (p_logits - q_logits)).sum((-2, -1))
 
 
-def kl_losses(post: torch.Tensor, prior: torch.Tensor, free_nats: float
-              ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def kl_losses(
+    post: torch.Tensor, prior: torch.Tensor, free_nats: float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(L_dyn, L_rep, raw KL) per step: L_dyn = max(free, KL[sg(q) ‖ p]) trains the prior,
     L_rep = max(free, KL[q ‖ sg(p)]) the posterior; clipping below at `free_nats` (free bits)
     stops the representation from collapsing once the KL is already small."""
@@ -24,16 +25,19 @@ def kl_losses(post: torch.Tensor, prior: torch.Tensor, free_nats: float
     return dyn.clamp(min=free_nats), rep.clamp(min=free_nats), dyn.detach()
 
 
-def lambda_return(reward: torch.Tensor, value: torch.Tensor, disc: torch.Tensor,
-                  lam: float) -> torch.Tensor:
+def lambda_return(
+    reward: torch.Tensor, value: torch.Tensor, disc: torch.Tensor, lam: float
+) -> torch.Tensor:
     """R_t = r_{t+1} + d_{t+1}[(1 − λ) v_{t+1} + λ R_{t+1}], R_H = v_H (V1 `VFunction.score`).
 
     reward (H, N): r_{t+1}, the reward predicted at the state reached by step t; value (H+1, N)
     at every imagined state; disc (H, N): γ·c_{t+1}. Returns (H, N) for t = 0..H−1.
     """
     if value.shape[0] != reward.shape[0] + 1 or disc.shape != reward.shape:
-        raise ValueError(f"need reward (H, N), value (H+1, N), disc (H, N); got "
-                         f"{tuple(reward.shape)}, {tuple(value.shape)}, {tuple(disc.shape)}")
+        raise ValueError(
+            f"need reward (H, N), value (H+1, N), disc (H, N); got "
+            f"{tuple(reward.shape)}, {tuple(value.shape)}, {tuple(disc.shape)}"
+        )
     interm = reward + disc * value[1:] * (1 - lam)
     returns = [value[-1]]
     for t in reversed(range(reward.shape[0])):
@@ -46,8 +50,14 @@ class ReturnNormalizer:
     batch (V1 `Moments`, impl perc_ema): advantages are divided by S, so large returns are
     scaled down while small (sparse) ones are not scaled up. The EMAs start at 0 (as V1)."""
 
-    def __init__(self, decay: float, low: float, high: float, limit: float,
-                 device: torch.device | str = "cpu") -> None:
+    def __init__(
+        self,
+        decay: float,
+        low: float,
+        high: float,
+        limit: float,
+        device: torch.device | str = "cpu",
+    ) -> None:
         self.decay, self.limit = decay, limit
         self.low = torch.zeros((), device=device)
         self.high = torch.zeros((), device=device)

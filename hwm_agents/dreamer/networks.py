@@ -35,8 +35,11 @@ class DenseLN(nn.Sequential):
     """Linear (no bias: LayerNorm has one) → LayerNorm(eps 1e-3) → SiLU."""
 
     def __init__(self, in_dim: int, out_dim: int) -> None:
-        super().__init__(init_linear(nn.Linear(in_dim, out_dim, bias=False)),
-                         nn.LayerNorm(out_dim, eps=1e-3), nn.SiLU())
+        super().__init__(
+            init_linear(nn.Linear(in_dim, out_dim, bias=False)),
+            nn.LayerNorm(out_dim, eps=1e-3),
+            nn.SiLU(),
+        )
 
 
 def mlp(in_dim: int, units: int, layers: int) -> nn.Sequential:
@@ -46,8 +49,9 @@ def mlp(in_dim: int, units: int, layers: int) -> nn.Sequential:
 class Head(nn.Module):
     """`layers` DenseLN layers, then a plain Linear to `out_dim` initialised at `outscale`."""
 
-    def __init__(self, in_dim: int, out_dim: int, units: int, layers: int,
-                 outscale: float = 1.0) -> None:
+    def __init__(
+        self, in_dim: int, out_dim: int, units: int, layers: int, outscale: float = 1.0
+    ) -> None:
         super().__init__()
         self.body = mlp(in_dim, units, layers)
         self.out = init_linear(nn.Linear(units if layers else in_dim, out_dim), outscale)
@@ -64,8 +68,16 @@ class RSSM(nn.Module):
     (..., classes, stoch); z is a flattened one-hot sample with straight-through gradients.
     """
 
-    def __init__(self, deter: int, units: int, stoch: int, classes: int, action_dim: int,
-                 embed_dim: int, unimix: float) -> None:
+    def __init__(
+        self,
+        deter: int,
+        units: int,
+        stoch: int,
+        classes: int,
+        action_dim: int,
+        embed_dim: int,
+        unimix: float,
+    ) -> None:
         super().__init__()
         self.deter, self.stoch, self.classes, self.unimix = deter, stoch, classes, unimix
         self.latent_dim = stoch * classes
@@ -122,9 +134,9 @@ class RSSM(nn.Module):
     def posterior(self, h: torch.Tensor, embed: torch.Tensor) -> torch.Tensor:
         return self._mix(self.obs_logits(self.obs_out(torch.cat([h.to(embed.dtype), embed], -1))))
 
-    def observe(self, embed: torch.Tensor, prev_action: torch.Tensor,
-                deterministic: bool = False
-                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    def observe(
+        self, embed: torch.Tensor, prev_action: torch.Tensor, deterministic: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Filter a sequence from the initial state: embed (T, B, E), prev_action (T, B, A)
         → h (T, B, D), z (T, B, S·C), posterior and prior log-probs (T, B, C, S).
 
@@ -168,8 +180,15 @@ def feature(h: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
 class Actor(nn.Module):
     """Bounded Normal policy: mean tanh(x), std (max − min)·σ(x + 2) + min (no tanh squash)."""
 
-    def __init__(self, feat_dim: int, action_dim: int, units: int, layers: int,
-                 min_std: float, max_std: float) -> None:
+    def __init__(
+        self,
+        feat_dim: int,
+        action_dim: int,
+        units: int,
+        layers: int,
+        min_std: float,
+        max_std: float,
+    ) -> None:
         super().__init__()
         self.net = Head(feat_dim, 2 * action_dim, units, layers)
         self.min_std, self.max_std = min_std, max_std

@@ -22,8 +22,9 @@ from hwm_agents.experts.policy import ExpertPolicy
 EVAL_SEED = 20_000
 
 
-def bound_policy(expert: ExpertPolicy, env: gym.Env, target_slot: str | None
-                 ) -> Callable[[np.ndarray], np.ndarray] | None:
+def bound_policy(
+    expert: ExpertPolicy, env: gym.Env, target_slot: str | None
+) -> Callable[[np.ndarray], np.ndarray] | None:
     """obs → action for `expert` on `env`, binding its target slot if needed; None if it cannot
     run there (a part is missing and no target can stand in for it)."""
     base = env.unwrapped
@@ -46,10 +47,14 @@ def bound_policy(expert: ExpertPolicy, env: gym.Env, target_slot: str | None
     return act
 
 
-def evaluate_library(names: Sequence[str] | None = None, episodes: int = 10,
-                     tasks: Sequence[str] | None = None, seed: int = EVAL_SEED,
-                     video_dir: str | Path | None = None,
-                     own_task_only: bool = False) -> list[dict[str, Any]]:
+def evaluate_library(
+    names: Sequence[str] | None = None,
+    episodes: int = 10,
+    tasks: Sequence[str] | None = None,
+    seed: int = EVAL_SEED,
+    video_dir: str | Path | None = None,
+    own_task_only: bool = False,
+) -> list[dict[str, Any]]:
     """Rows (expert, env_id, own_task, return mean/std, success rate, bar) for every expert
     with weights × every task in `tasks` (default: all) it can run on, or only its own."""
     cards = {card.name: card for card in library_cards()}
@@ -71,9 +76,15 @@ def evaluate_library(names: Sequence[str] | None = None, episodes: int = 10,
             if act is None:
                 continue
             result = run_episodes(env, act, episodes, seed)
-            rows.append({"expert": name, "env_id": env_id,
-                         "own_task": env_id == expert.meta["env_id"],
-                         **result.summary(), "bar": env.unwrapped.success_bar})
+            rows.append(
+                {
+                    "expert": name,
+                    "env_id": env_id,
+                    "own_task": env_id == expert.meta["env_id"],
+                    **result.summary(),
+                    "bar": env.unwrapped.success_bar,
+                }
+            )
             if video_dir is not None and env_id == expert.meta["env_id"]:
                 from hwm_envs.wrappers import record_episode
 
@@ -85,12 +96,16 @@ def evaluate_library(names: Sequence[str] | None = None, episodes: int = 10,
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
-    lines = ["| expert | env | return (mean ± std) | success | bar | episode length |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| expert | env | return (mean ± std) | success | bar | episode length |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in rows:
         env = r["env_id"] + (" (own task)" if r["own_task"] else "")
-        lines.append(f"| {r['expert']} | {env} | {r['return_mean']:.1f} ± {r['return_std']:.1f} "
-                     f"| {r['success_rate']:.0%} | {r['bar']:g} | {r['length_mean']:.0f} |")
+        lines.append(
+            f"| {r['expert']} | {env} | {r['return_mean']:.1f} ± {r['return_std']:.1f} "
+            f"| {r['success_rate']:.0%} | {r['bar']:g} | {r['length_mean']:.0f} |"
+        )
     return "\n".join(lines)
 
 
@@ -104,8 +119,13 @@ def record_evaluation(rows: list[dict[str, Any]], root: str | Path | None = None
     for name in sorted({row["expert"] for row in rows}):
         path = root / name / POLICY
         tensors, meta = load_checkpoint(path)
-        meta["evaluation"] = {"seed": EVAL_SEED, "rows": [
-            {k: v for k, v in row.items() if k != "expert"} for row in rows
-            if row["expert"] == name]}
+        meta["evaluation"] = {
+            "seed": EVAL_SEED,
+            "rows": [
+                {k: v for k, v in row.items() if k != "expert"}
+                for row in rows
+                if row["expert"] == name
+            ],
+        }
         save_checkpoint(path, tensors, meta)
     write_manifest(root)

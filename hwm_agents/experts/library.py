@@ -94,25 +94,36 @@ def check_compatible(card: Mapping[str, Any], layout: Mapping[str, slice] | None
 
     name, env_id = card["name"], card["env_id"]
     if env_id not in ENV_IDS:
-        raise ValueError(f"expert {name!r} was trained on {env_id}, which this hwm_envs does not "
-                         f"provide (it has {sorted(ENV_IDS)}): retrain it")
+        raise ValueError(
+            f"expert {name!r} was trained on {env_id}, which this hwm_envs does not "
+            f"provide (it has {sorted(ENV_IDS)}): retrain it"
+        )
     if layout_hash(env_id) != card["layout_hash"]:
-        raise ValueError(f"expert {name!r} was trained on a different observation layout of "
-                         f"{env_id} than this hwm_envs has: retrain it")
+        raise ValueError(
+            f"expert {name!r} was trained on a different observation layout of "
+            f"{env_id} than this hwm_envs has: retrain it"
+        )
     if model_fingerprint(env_id) != card.get("model_fingerprint"):
-        warnings.warn(f"expert {name!r}: the MJCF of {env_id} changed since it was trained; "
-                      "it may behave differently; retrain it", ExpertEnvChangedWarning,
-                      stacklevel=3)
+        warnings.warn(
+            f"expert {name!r}: the MJCF of {env_id} changed since it was trained; "
+            "it may behave differently; retrain it",
+            ExpertEnvChangedWarning,
+            stacklevel=3,
+        )
     if layout is not None:
         for part in card["obs_parts"]:
             size = card["part_sizes"][part]
             if part not in layout:
-                raise ValueError(f"expert {name!r} needs observation part {part!r}, which this "
-                                 f"env lacks (it has {sorted(layout)})")
+                raise ValueError(
+                    f"expert {name!r} needs observation part {part!r}, which this "
+                    f"env lacks (it has {sorted(layout)})"
+                )
             have = layout[part].stop - layout[part].start
             if have != size:
-                raise ValueError(f"expert {name!r} needs part {part!r} of size {size}; "
-                                 f"this env's has size {have}")
+                raise ValueError(
+                    f"expert {name!r} needs part {part!r} of size {size}; "
+                    f"this env's has size {have}"
+                )
 
 
 def has_weights(name: str, root: str | Path | None = None) -> bool:
@@ -121,8 +132,9 @@ def has_weights(name: str, root: str | Path | None = None) -> bool:
     return (root / name / f"{POLICY}.json").is_file()
 
 
-def load_expert(name: str, *, layout: Mapping[str, slice] | None = None,
-                root: str | Path | None = None):
+def load_expert(
+    name: str, *, layout: Mapping[str, slice] | None = None, root: str | Path | None = None
+):
     """The frozen expert `name` from the library, verified (sha256) and checked against the env.
 
     `layout`: the `obs_layout` of the env it will run in, to check its parts exist there.
@@ -137,8 +149,10 @@ def load_expert(name: str, *, layout: Mapping[str, slice] | None = None,
         known = sorted(p.name for p in root.iterdir() if (p / CARD_FILE).is_file())
         raise KeyError(f"no expert {name!r} in {root}; the library has {known}")
     if not (folder / f"{POLICY}.json").is_file():
-        raise CheckpointError(f"expert {name!r} has no trained weights yet ({folder}/{POLICY}."
-                              f"json); train it with `hwm-zoo train-expert {name}`")
+        raise CheckpointError(
+            f"expert {name!r} has no trained weights yet ({folder}/{POLICY}."
+            f"json); train it with `hwm-zoo train-expert {name}`"
+        )
     for file in (f"{POLICY}.json", f"{POLICY}.safetensors"):
         _verify(root, f"{name}/{file}")
     tensors, card = load_checkpoint(folder / POLICY)
@@ -146,8 +160,12 @@ def load_expert(name: str, *, layout: Mapping[str, slice] | None = None,
     return ExpertPolicy.from_tensors(name, tensors, card)
 
 
-def load_library(names: Iterable[str] | None = None, *, layout: Mapping[str, slice] | None = None,
-                 root: str | Path | None = None) -> dict:
+def load_library(
+    names: Iterable[str] | None = None,
+    *,
+    layout: Mapping[str, slice] | None = None,
+    root: str | Path | None = None,
+) -> dict:
     """{name: ExpertPolicy} for `names` (default: every expert with trained weights)."""
     root = Path(root) if root is not None else library_root()
     if names is None:

@@ -60,8 +60,10 @@ class ExpertPolicy:
             )
         self.layers = [(w.float(), b.float()) for w, b in layers]
         if self.layers[0][0].shape[1] != self.obs_dim:
-            raise ValueError(f"expert {name!r}: first layer expects {self.layers[0][0].shape[1]}"
-                             f" inputs, not {self.obs_dim}")
+            raise ValueError(
+                f"expert {name!r}: first layer expects {self.layers[0][0].shape[1]}"
+                f" inputs, not {self.obs_dim}"
+            )
         self.action_dim = self.layers[-1][0].shape[0]
         self.log_std = log_std.float()
         self.obs_mean = obs_mean.float()
@@ -74,8 +76,10 @@ class ExpertPolicy:
 
     def __repr__(self) -> str:
         hidden = [w.shape[0] for w, _ in self.layers[:-1]]
-        return (f"ExpertPolicy({self.name!r}, parts={self.obs_parts}, hidden={hidden}, "
-                f"action_dim={self.action_dim}, action_scale={self.action_scale})")
+        return (
+            f"ExpertPolicy({self.name!r}, parts={self.obs_parts}, hidden={hidden}, "
+            f"action_dim={self.action_dim}, action_scale={self.action_scale})"
+        )
 
     def features(
         self,
@@ -86,26 +90,32 @@ class ExpertPolicy:
         if isinstance(obs, Mapping):
             missing = [part for part in self.obs_parts if part not in obs]
             if missing:
-                raise KeyError(f"expert {self.name!r} needs observation parts {missing}; "
-                               f"got {sorted(obs)}")
+                raise KeyError(
+                    f"expert {self.name!r} needs observation parts {missing}; got {sorted(obs)}"
+                )
             parts = [np.asarray(obs[part], dtype=np.float32) for part in self.obs_parts]
         else:
             if layout is None:
-                raise ValueError(f"expert {self.name!r}: a flat observation needs the env's "
-                                 "obs_layout (pass layout=env.unwrapped.obs_layout)")
+                raise ValueError(
+                    f"expert {self.name!r}: a flat observation needs the env's "
+                    "obs_layout (pass layout=env.unwrapped.obs_layout)"
+                )
             flat = np.asarray(obs, dtype=np.float32)
             missing = [part for part in self.obs_parts if part not in layout]
             if missing:
-                raise KeyError(f"expert {self.name!r} needs observation parts {missing}, which "
-                               f"this layout lacks (it has {sorted(layout)})")
+                raise KeyError(
+                    f"expert {self.name!r} needs observation parts {missing}, which "
+                    f"this layout lacks (it has {sorted(layout)})"
+                )
             parts = [flat[..., layout[part]] for part in self.obs_parts]
         batched = parts[0].ndim == 2
         for part, value in zip(self.obs_parts, parts, strict=True):
             size = self.part_sizes[part]
-            if value.shape[-1] != size or value.ndim not in (1, 2) or \
-                    (value.ndim == 2) != batched:
-                raise ValueError(f"expert {self.name!r}: part {part!r} has shape {value.shape}; "
-                                 f"expected ({size},) or (batch, {size})")
+            if value.shape[-1] != size or value.ndim not in (1, 2) or (value.ndim == 2) != batched:
+                raise ValueError(
+                    f"expert {self.name!r}: part {part!r} has shape {value.shape}; "
+                    f"expected ({size},) or (batch, {size})"
+                )
         x = np.concatenate(parts, axis=-1)
         if not np.all(np.isfinite(x)):
             raise ValueError(f"expert {self.name!r}: observation holds NaN or inf")
@@ -150,14 +160,23 @@ class ExpertPolicy:
         return out
 
     @classmethod
-    def from_tensors(cls, name: str, tensors: Mapping[str, torch.Tensor], card: Mapping
-                     ) -> ExpertPolicy:
+    def from_tensors(
+        cls, name: str, tensors: Mapping[str, torch.Tensor], card: Mapping
+    ) -> ExpertPolicy:
         count = sum(1 for key in tensors if key.startswith("layer") and key.endswith(".weight"))
         if count == 0:
             raise ValueError(f"expert {name!r}: the weights hold no layers")
         layers = [(tensors[f"layer{i}.weight"], tensors[f"layer{i}.bias"]) for i in range(count)]
         return cls(
-            name, card["obs_parts"], card["part_sizes"], layers, tensors["log_std"],
-            tensors["obs_mean"], tensors["obs_var"], obs_clip=card["obs_clip"],
-            action_scale=card["action_scale"], activation=card["activation"], meta=card,
+            name,
+            card["obs_parts"],
+            card["part_sizes"],
+            layers,
+            tensors["log_std"],
+            tensors["obs_mean"],
+            tensors["obs_var"],
+            obs_clip=card["obs_clip"],
+            action_scale=card["action_scale"],
+            activation=card["activation"],
+            meta=card,
         )

@@ -42,8 +42,15 @@ class ScaledActions(gym.ActionWrapper):
 class Shaping(gym.Wrapper):
     """r' = r + alive − posture·‖q − q_key‖² − distance·d_hand_goal; fall ends the episode."""
 
-    def __init__(self, env: gym.Env, *, alive: float = 1.0, posture: float = 0.05,
-                 min_pelvis: float = 0.6, distance: float = 0.0) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        *,
+        alive: float = 1.0,
+        posture: float = 0.05,
+        min_pelvis: float = 0.6,
+        distance: float = 0.0,
+    ) -> None:
         super().__init__(env)
         self.alive, self.posture = float(alive), float(posture)
         self.min_pelvis, self.distance = float(min_pelvis), float(distance)

@@ -46,8 +46,16 @@ from hwm_envs.registration import layout_hash, model_fingerprint, obs_layout_of
 
 OBS_CLIP = 10.0
 EVAL_SEED = 10_000
-CURVE_FIELDS = ("steps", "wall_s", "train_ep_len", "train_ep_return", "eval_return",
-                "eval_return_std", "eval_len", "eval_success")
+CURVE_FIELDS = (
+    "steps",
+    "wall_s",
+    "train_ep_len",
+    "train_ep_return",
+    "eval_return",
+    "eval_return_std",
+    "eval_len",
+    "eval_success",
+)
 
 
 @dataclass(frozen=True)
@@ -80,13 +88,20 @@ class ExpertRecipe:
     seed: int = 0
     init_from: str | None = None  # a library expert whose policy and obs statistics start it
 
-
     def __post_init__(self) -> None:
         if self.env_id not in hwm_envs.ENV_IDS:
-            raise ValueError(f"env_id {self.env_id!r} is not an HWM env: "
-                             f"{sorted(hwm_envs.ENV_IDS)}")
-        for key in ("steps", "envs", "n_steps", "batch_size", "epochs", "chunk_steps",
-                    "eval_episodes"):
+            raise ValueError(
+                f"env_id {self.env_id!r} is not an HWM env: {sorted(hwm_envs.ENV_IDS)}"
+            )
+        for key in (
+            "steps",
+            "envs",
+            "n_steps",
+            "batch_size",
+            "epochs",
+            "chunk_steps",
+            "eval_episodes",
+        ):
             if getattr(self, key) < 1:
                 raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
 
@@ -101,8 +116,13 @@ def make_training_env(recipe: ExpertRecipe, shaped: bool = True) -> gym.Env:
         env = MixedGoals(env, recipe.handle_goal_fraction)
     env = ScaledActions(env, recipe.action_scale)
     if shaped:
-        env = Shaping(env, alive=recipe.alive_bonus, posture=recipe.posture_penalty,
-                      min_pelvis=recipe.min_pelvis, distance=recipe.distance_penalty)
+        env = Shaping(
+            env,
+            alive=recipe.alive_bonus,
+            posture=recipe.posture_penalty,
+            min_pelvis=recipe.min_pelvis,
+            distance=recipe.distance_penalty,
+        )
     return env
 
 
@@ -130,12 +150,16 @@ def warm_start(model: Any, venv: Any, recipe: ExpertRecipe) -> None:
     linears = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
     targets = [*linears, model.policy.action_net]
     if [tuple(m.weight.shape) for m in targets] != [tuple(w.shape) for w, _ in expert.layers]:
-        raise ValueError(f"init_from={recipe.init_from!r}: its network "
-                         f"{[tuple(w.shape) for w, _ in expert.layers]} does not match this "
-                         f"recipe's {[tuple(m.weight.shape) for m in targets]}")
+        raise ValueError(
+            f"init_from={recipe.init_from!r}: its network "
+            f"{[tuple(w.shape) for w, _ in expert.layers]} does not match this "
+            f"recipe's {[tuple(m.weight.shape) for m in targets]}"
+        )
     if expert.obs_dim != venv.observation_space.shape[0]:
-        raise ValueError(f"init_from={recipe.init_from!r} reads {expert.obs_dim} observation "
-                         f"values; {recipe.env_id} has {venv.observation_space.shape[0]}")
+        raise ValueError(
+            f"init_from={recipe.init_from!r} reads {expert.obs_dim} observation "
+            f"values; {recipe.env_id} has {venv.observation_space.shape[0]}"
+        )
     ratio = expert.action_scale / recipe.action_scale
     with torch.no_grad():
         for i, (module, (w, b)) in enumerate(zip(targets, expert.layers, strict=True)):
@@ -152,31 +176,45 @@ def export_policy(model: Any, venv: Any, name: str, recipe: ExpertRecipe) -> Exp
     """The SB3 model's Gaussian policy and observation statistics as an `ExpertPolicy`."""
     policy = model.policy
     linears = [m for m in policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
-    layers = [(m.weight.detach().clone(), m.bias.detach().clone())
-              for m in (*linears, policy.action_net)]
+    layers = [
+        (m.weight.detach().clone(), m.bias.detach().clone()) for m in (*linears, policy.action_net)
+    ]
     layout = obs_layout_of(recipe.env_id)
     card = _model_card(name, recipe, layout)
     return ExpertPolicy(
-        name, card["obs_parts"], card["part_sizes"], layers, policy.log_std.detach().clone(),
+        name,
+        card["obs_parts"],
+        card["part_sizes"],
+        layers,
+        policy.log_std.detach().clone(),
         torch.as_tensor(venv.obs_rms.mean, dtype=torch.float32),
         torch.as_tensor(venv.obs_rms.var, dtype=torch.float32),
-        obs_clip=OBS_CLIP, action_scale=recipe.action_scale, activation="tanh", meta=card,
+        obs_clip=OBS_CLIP,
+        action_scale=recipe.action_scale,
+        activation="tanh",
+        meta=card,
     )
 
 
 def _model_card(name: str, recipe: ExpertRecipe, layout: dict[str, tuple[int, int]]) -> dict:
     return {
-        "name": name, "env_id": recipe.env_id, "env_version": recipe.env_id.rsplit("-", 1)[1],
+        "name": name,
+        "env_id": recipe.env_id,
+        "env_version": recipe.env_id.rsplit("-", 1)[1],
         "layout_hash": layout_hash(recipe.env_id),
         "model_fingerprint": model_fingerprint(recipe.env_id),
-        "obs_parts": list(layout), "part_sizes": {k: b - a for k, (a, b) in layout.items()},
-        "hidden": list(recipe.hidden), "activation": "tanh", "obs_clip": OBS_CLIP,
+        "obs_parts": list(layout),
+        "part_sizes": {k: b - a for k, (a, b) in layout.items()},
+        "hidden": list(recipe.hidden),
+        "activation": "tanh",
+        "obs_clip": OBS_CLIP,
         "action_scale": recipe.action_scale,
     }
 
 
-def evaluate_expert(policy: ExpertPolicy, env_id: str, episodes: int, seed: int = EVAL_SEED,
-                    **env_kwargs: Any) -> EvalResult:
+def evaluate_expert(
+    policy: ExpertPolicy, env_id: str, episodes: int, seed: int = EVAL_SEED, **env_kwargs: Any
+) -> EvalResult:
     """`policy`'s mean action on `env_id`'s own unshaped reward (deterministic episodes)."""
     env = gym.make(env_id, **env_kwargs)
     layout = env.unwrapped.obs_layout
@@ -196,14 +234,19 @@ def _train_state(model: Any, venv: Any, meta: dict[str, Any]) -> tuple[dict, dic
     tensors.update(opt_tensors)
     norm_tensors, counts = normalizer_state(venv)
     tensors.update(norm_tensors)
-    meta = {**meta, "num_timesteps": int(model.num_timesteps), "optimizer": opt_meta,
-            "normalizer": counts}
+    meta = {
+        **meta,
+        "num_timesteps": int(model.num_timesteps),
+        "optimizer": opt_meta,
+        "normalizer": counts,
+    }
     return tensors, meta
 
 
 def _restore(model: Any, venv: Any, tensors: dict, meta: dict) -> None:
-    model.policy.load_state_dict({k[len("policy/"):]: v for k, v in tensors.items()
-                                  if k.startswith("policy/")})
+    model.policy.load_state_dict(
+        {k[len("policy/") :]: v for k, v in tensors.items() if k.startswith("policy/")}
+    )
     load_optimizer_state("optimizer", model.policy.optimizer, tensors, meta["optimizer"])
     load_normalizer_state(venv, tensors, meta["normalizer"])
     model.num_timesteps = int(meta["num_timesteps"])
@@ -220,31 +263,55 @@ def train_expert(name: str, *, run_dir: str | Path | None = None, **options: Any
         return _train_expert(name, run, **options)
 
 
-def _train_expert(name: str, run: Path, *, steps: int | None = None, resume: bool = False,
-                  config: str | Path | None = None, overrides: tuple[str, ...] = (),
-                  publish: bool = True, log: Any = print) -> Path:
+def _train_expert(
+    name: str,
+    run: Path,
+    *,
+    steps: int | None = None,
+    resume: bool = False,
+    config: str | Path | None = None,
+    overrides: tuple[str, ...] = (),
+    publish: bool = True,
+    log: Any = print,
+) -> Path:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor, VecNormalize
 
     config = Path(config) if config is not None else recipe_path(name)
-    recipe = load_config(ExpertRecipe, config, overrides,
-                         **({"steps": steps} if steps is not None else {}))
+    recipe = load_config(
+        ExpertRecipe, config, overrides, **({"steps": steps} if steps is not None else {})
+    )
     state_path = run / "train_state"
     if checkpoint_exists(state_path) and not resume:
-        raise FileExistsError(f"{run} already holds a run; pass --resume to continue it or "
-                              "--run-dir to start another")
+        raise FileExistsError(
+            f"{run} already holds a run; pass --resume to continue it or --run-dir to start another"
+        )
     run.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
-    venv = VecNormalize(VecMonitor(SubprocVecEnv([_Thunk(recipe)] * recipe.envs)),
-                        norm_obs=True, norm_reward=recipe.normalize_reward, clip_obs=OBS_CLIP,
-                        gamma=recipe.gamma)
-    model = PPO("MlpPolicy", venv, n_steps=recipe.n_steps, batch_size=recipe.batch_size,
-                n_epochs=recipe.epochs, learning_rate=recipe.learning_rate, gamma=recipe.gamma,
-                gae_lambda=recipe.gae_lambda, clip_range=recipe.clip_range,
-                ent_coef=recipe.ent_coef, max_grad_norm=recipe.max_grad_norm, seed=recipe.seed,
-                device="cpu", verbose=0,
-                policy_kwargs={"net_arch": list(recipe.hidden),
-                               "log_std_init": recipe.log_std_init})
+    venv = VecNormalize(
+        VecMonitor(SubprocVecEnv([_Thunk(recipe)] * recipe.envs)),
+        norm_obs=True,
+        norm_reward=recipe.normalize_reward,
+        clip_obs=OBS_CLIP,
+        gamma=recipe.gamma,
+    )
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=recipe.n_steps,
+        batch_size=recipe.batch_size,
+        n_epochs=recipe.epochs,
+        learning_rate=recipe.learning_rate,
+        gamma=recipe.gamma,
+        gae_lambda=recipe.gae_lambda,
+        clip_range=recipe.clip_range,
+        ent_coef=recipe.ent_coef,
+        max_grad_norm=recipe.max_grad_norm,
+        seed=recipe.seed,
+        device="cpu",
+        verbose=0,
+        policy_kwargs={"net_arch": list(recipe.hidden), "log_std_init": recipe.log_std_init},
+    )
     wall, best = 0.0, -np.inf
     if resume and checkpoint_exists(state_path):
         tensors, meta = load_checkpoint(state_path)
@@ -268,19 +335,25 @@ def _train_expert(name: str, run: Path, *, steps: int | None = None, resume: boo
             result = evaluate_expert(policy, recipe.env_id, recipe.eval_episodes)
             wall += time.time() - start
             episodes = list(model.ep_info_buffer)
-            row = (model.num_timesteps, round(wall, 1),
-                   round(float(np.mean([e["l"] for e in episodes])), 1) if episodes else "",
-                   round(float(np.mean([e["r"] for e in episodes])), 1) if episodes else "",
-                   round(result.mean_return, 1), round(result.std_return, 1),
-                   round(float(np.mean(result.lengths)), 1), round(result.success_rate, 2))
+            row = (
+                model.num_timesteps,
+                round(wall, 1),
+                round(float(np.mean([e["l"] for e in episodes])), 1) if episodes else "",
+                round(float(np.mean([e["r"] for e in episodes])), 1) if episodes else "",
+                round(result.mean_return, 1),
+                round(result.std_return, 1),
+                round(float(np.mean(result.lengths)), 1),
+                round(result.success_rate, 2),
+            )
             with open(curve, "a", newline="") as f:
                 csv.writer(f).writerow(row)
             log(dict(zip(CURVE_FIELDS, row, strict=True)))
             if result.mean_return > best:
                 best = result.mean_return
                 save_policy(policy, run / "best", _training_record(recipe, model, wall, result))
-            tensors, meta = _train_state(model, venv, {"wall_s": wall, "best_eval": best,
-                                                       "recipe": to_dict(recipe)})
+            tensors, meta = _train_state(
+                model, venv, {"wall_s": wall, "best_eval": best, "recipe": to_dict(recipe)}
+            )
             save_checkpoint(state_path, tensors, meta)
     finally:
         venv.close()
@@ -291,10 +364,13 @@ def _train_expert(name: str, run: Path, *, steps: int | None = None, resume: boo
 
 def _training_record(recipe: ExpertRecipe, model: Any, wall: float, result: EvalResult) -> dict:
     return {
-        "training": {"method": "stable-baselines3 PPO with documented shaping "
-                               "(hwm_agents.experts.shaping)", "recipe": to_dict(recipe),
-                     "steps": int(model.num_timesteps), "wall_s": round(wall, 1),
-                     **provenance()},
+        "training": {
+            "method": "stable-baselines3 PPO with documented shaping (hwm_agents.experts.shaping)",
+            "recipe": to_dict(recipe),
+            "steps": int(model.num_timesteps),
+            "wall_s": round(wall, 1),
+            **provenance(),
+        },
         "training_eval": {**result.summary(), "seed": EVAL_SEED, "reward": "unshaped HWM"},
     }
 

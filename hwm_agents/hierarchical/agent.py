@@ -79,14 +79,24 @@ class MetaWorldAgent(TDMPC2):
 
     KIND = KIND
     CONFIG = MetaWorldConfig
-    METRICS = (*TDMPC2.METRICS, "guidance", "gate_loss", "gate_q", "gate_entropy",
-               "gate_p_max")
-    EPISODE_STATS: ClassVar[tuple[str, ...]] = ("ref_distance", "plan_step", "plan_advances",
-                                                "plan_stalls", "plan_replans")
+    METRICS = (*TDMPC2.METRICS, "guidance", "gate_loss", "gate_q", "gate_entropy", "gate_p_max")
+    EPISODE_STATS: ClassVar[tuple[str, ...]] = (
+        "ref_distance",
+        "plan_step",
+        "plan_advances",
+        "plan_stalls",
+        "plan_replans",
+    )
 
-    def __init__(self, env: gym.Env, config: MetaWorldConfig | None = None, *,
-                 library: dict[str, ExpertPolicy] | None = None,
-                 planner: Planner | str | None = None, **overrides: Any) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        config: MetaWorldConfig | None = None,
+        *,
+        library: dict[str, ExpertPolicy] | None = None,
+        planner: Planner | str | None = None,
+        **overrides: Any,
+    ) -> None:
         check_hwm_env(env)
         if isinstance(planner, str):  # a backend name is the config field of that name
             overrides["planner"], planner = planner, None
@@ -107,8 +117,9 @@ class MetaWorldAgent(TDMPC2):
         self._plans: dict[tuple, Plan] = {}
         gate_dim = cfg.latent_dim if cfg.gate_input == "latent" else self.obs_dim
         self.gate = StateGate(gate_dim, n, cfg.gate_hidden, cfg.gate_embed_dim).to(self.device)
-        self.gate_trainer = GateTrainer(self.gate, lr=cfg.gate_lr, alpha=cfg.alpha,
-                                        entropy_coef=cfg.gate_entropy_coef)
+        self.gate_trainer = GateTrainer(
+            self.gate, lr=cfg.gate_lr, alpha=cfg.alpha, entropy_coef=cfg.gate_entropy_coef
+        )
         self._guide = self._make_guide(env)  # the training env's
         self._acting_guide: ExpertGuide | None = None
         self._reference: Reference | None = None  # the step's fusion, read by MPPI
@@ -121,26 +132,38 @@ class MetaWorldAgent(TDMPC2):
         base = check_hwm_env(env)
         key = self._plan_key(env)
         if key not in self._plans:
-            self._plans[key] = self.planner.plan(key[0], self.cards, targets=base.targets(),
-                                                 predicates=base.predicates())
+            self._plans[key] = self.planner.plan(
+                key[0], self.cards, targets=base.targets(), predicates=base.predicates()
+            )
         return self._plans[key]
 
     def _plan_key(self, env: gym.Env) -> tuple:
         base = env.unwrapped
-        return (self.cfg.instruction or base.instruction, tuple(base.targets()),
-                tuple(base.predicates()))
+        return (
+            self.cfg.instruction or base.instruction,
+            tuple(base.targets()),
+            tuple(base.predicates()),
+        )
 
     def _make_guide(self, env: gym.Env) -> ExpertGuide:
         replan = (lambda: self.plan_for(env)) if self.cfg.replan else None
-        return ExpertGuide(env, self.experts, self.cards, self.plan_for(env),
-                           to_agent=self.rescaler.from_env, replan=replan,
-                           stall_steps=self.cfg.stall_steps,
-                           distributions=self.cfg.fusion == "precision")
+        return ExpertGuide(
+            env,
+            self.experts,
+            self.cards,
+            self.plan_for(env),
+            to_agent=self.rescaler.from_env,
+            replan=replan,
+            stall_steps=self.cfg.stall_steps,
+            distributions=self.cfg.fusion == "precision",
+        )
 
     def bind(self, env: gym.Env) -> None:
         """Make `act()` follow `env`'s predicates (the env it is acting in)."""
-        if int(np.prod(env.observation_space.shape)) != self.obs_dim or \
-                int(np.prod(env.action_space.shape)) != self.action_dim:
+        if (
+            int(np.prod(env.observation_space.shape)) != self.obs_dim
+            or int(np.prod(env.action_space.shape)) != self.action_dim
+        ):
             raise ValueError("env has other observation or action dimensions than the agent's")
         self._acting_guide = self._make_guide(env)
 
@@ -161,10 +184,17 @@ class MetaWorldAgent(TDMPC2):
             p = self.gate(self._gate_input(x.unsqueeze(0)))[0].float().cpu().numpy()
         else:
             p = np.full(n, 1.0 / n, np.float32)
-        w_tilde = fuse_weights(torch.from_numpy(w), torch.from_numpy(p), self.cfg.alpha,
-                               check=False)
-        return Reference(w, p, w_tilde.numpy().astype(np.float32), actions,
-                         fused_action(w_tilde, actions, stds), stds)
+        w_tilde = fuse_weights(
+            torch.from_numpy(w), torch.from_numpy(p), self.cfg.alpha, check=False
+        )
+        return Reference(
+            w,
+            p,
+            w_tilde.numpy().astype(np.float32),
+            actions,
+            fused_action(w_tilde, actions, stds),
+            stds,
+        )
 
     def _guide_candidates(self) -> torch.Tensor | None:
         """a_ref held over the horizon: once exactly, the rest with noise (MPPI candidates)."""
@@ -173,8 +203,9 @@ class MetaWorldAgent(TDMPC2):
             return None
         a_ref = torch.as_tensor(ref.a_ref, device=self.device)
         seqs = a_ref.expand(cfg.horizon, cfg.expert_trajs, self.action_dim).clone()
-        seqs[:, 1:] += cfg.expert_traj_std * self._randn(cfg.horizon, cfg.expert_trajs - 1,
-                                                         self.action_dim)
+        seqs[:, 1:] += cfg.expert_traj_std * self._randn(
+            cfg.horizon, cfg.expert_trajs - 1, self.action_dim
+        )
         return seqs.clamp_(-1, 1)
 
     def _plan_penalty(self, actions: torch.Tensor) -> torch.Tensor | None:
@@ -205,14 +236,20 @@ class MetaWorldAgent(TDMPC2):
         if self._acting_guide is not None:
             self._acting_guide.reset()
 
-    def evaluate(self, env: gym.Env, episodes: int = 10, seed: int = 0,
-                 deterministic: bool = True) -> Any:
+    def evaluate(
+        self, env: gym.Env, episodes: int = 10, seed: int = 0, deterministic: bool = True
+    ) -> Any:
         self.bind(env)
         return super().evaluate(env, episodes, seed, deterministic)
 
     # --- learning -------------------------------------------------------------------------------
-    def learn(self, total_steps: int, callback: Any = None, log_dir: str | Path | None = None,
-              progress: bool = False) -> MetaWorldAgent:
+    def learn(
+        self,
+        total_steps: int,
+        callback: Any = None,
+        log_dir: str | Path | None = None,
+        progress: bool = False,
+    ) -> MetaWorldAgent:
         """TD-MPC2's loop; with `log_dir`, `steps.csv` gets w, p, w̃ and the plan step every
         `step_log_every` steps."""
         every = self.cfg.step_log_every
@@ -249,24 +286,35 @@ class MetaWorldAgent(TDMPC2):
         return action, extras
 
     def _step_row(self, ref: Reference, distance: float) -> dict[str, Any]:
-        row: dict[str, Any] = {"step": self.num_timesteps, "plan_step": self._guide.runner.index,
-                               "ref_distance": distance}
+        row: dict[str, Any] = {
+            "step": self.num_timesteps,
+            "plan_step": self._guide.runner.index,
+            "ref_distance": distance,
+        }
         for key, values in (("w", ref.w), ("p", ref.p), ("w_tilde", ref.w_tilde)):
-            row.update({f"{key}_{name}": float(v)
-                        for name, v in zip(self.expert_names, values, strict=True)})
+            row.update(
+                {
+                    f"{key}_{name}": float(v)
+                    for name, v in zip(self.expert_names, values, strict=True)
+                }
+            )
         return row
 
     def _episode_row(self, event: Any, wall_s: float) -> dict[str, Any]:
         log = self._guide.runner.log
         length = max(event.episode_length, 1)
-        return {**super()._episode_row(event, wall_s),
-                "ref_distance": self._episode_sums.get("ref_distance", math.nan) / length,
-                "plan_step": log["plan_step"], "plan_advances": log["advances"],
-                "plan_stalls": log["stalls"], "plan_replans": log["replans"]}
+        return {
+            **super()._episode_row(event, wall_s),
+            "ref_distance": self._episode_sums.get("ref_distance", math.nan) / length,
+            "plan_step": log["plan_step"],
+            "plan_advances": log["advances"],
+            "plan_stalls": log["stalls"],
+            "plan_replans": log["replans"],
+        }
 
-    def _pi_loss(self, zs: torch.Tensor, members: torch.Tensor,
-                 a_ref: torch.Tensor | None = None
-                 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def _pi_loss(
+        self, zs: torch.Tensor, members: torch.Tensor, a_ref: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """TD-MPC2's policy loss + λ · mean_t ρ^t mean_b ‖π(z_t) − a_ref,t‖² (π's mean action)."""
         loss, terms, mean = self._pi_objective(zs, members)
         if a_ref is None:
@@ -288,8 +336,7 @@ class MetaWorldAgent(TDMPC2):
         w = torch.from_numpy(batch.extras["w"][0]).to(self.device)
         actions = torch.from_numpy(batch.extras["expert_actions"][0]).to(self.device)
         z = zs[0].float()
-        x = z if self.cfg.gate_input == "latent" else \
-            torch.from_numpy(batch.obs[0]).to(self.device)
+        x = z if self.cfg.gate_input == "latent" else torch.from_numpy(batch.obs[0]).to(self.device)
         members = self._pair()
 
         def q_fn(_x: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -299,8 +346,12 @@ class MetaWorldAgent(TDMPC2):
         if stds is not None:
             stds = torch.from_numpy(stds[0]).to(self.device).view(-1, n, a)
         terms = self.gate_trainer.step(x, w, actions.view(-1, n, a), q_fn, stds)
-        return {"gate_loss": terms["loss"], "gate_q": terms["q"],
-                "gate_entropy": terms["entropy"], "gate_p_max": terms["p_max"]}
+        return {
+            "gate_loss": terms["loss"],
+            "gate_q": terms["q"],
+            "gate_entropy": terms["entropy"],
+            "gate_p_max": terms["p_max"],
+        }
 
     # --- checkpoints ----------------------------------------------------------------------------
     def _checkpoint_state(self, include_buffer: bool) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -309,9 +360,12 @@ class MetaWorldAgent(TDMPC2):
         gate_t, gate_meta = optimizer_state("gate_optim", self.gate_trainer.optimizer)
         tensors.update(gate_t)
         scale = self.gate_trainer.state_dict()["q_scale"]
-        meta.update(gate_optim=gate_meta, gate_q_scale=scale,
-                    experts={e.name: expert_digest(e) for e in self.experts},
-                    plan=self._guide.runner.plan.to_dict())
+        meta.update(
+            gate_optim=gate_meta,
+            gate_q_scale=scale,
+            experts={e.name: expert_digest(e) for e in self.experts},
+            plan=self._guide.runner.plan.to_dict(),
+        )
         return tensors, meta
 
     @classmethod
@@ -319,9 +373,15 @@ class MetaWorldAgent(TDMPC2):
         return {**meta["config"], "experts": list(meta["experts"])}
 
     @classmethod
-    def load(cls, path: str | Path, env: gym.Env, *,
-             library: dict[str, ExpertPolicy] | None = None, planner: Planner | None = None,
-             **runtime: Any) -> MetaWorldAgent:
+    def load(
+        cls,
+        path: str | Path,
+        env: gym.Env,
+        *,
+        library: dict[str, ExpertPolicy] | None = None,
+        planner: Planner | None = None,
+        **runtime: Any,
+    ) -> MetaWorldAgent:
         """Rebuild from `save()` with the same experts (checked by digest) and plan."""
         return cls._load(path, env, runtime, library=library, planner=planner)
 
@@ -329,22 +389,25 @@ class MetaWorldAgent(TDMPC2):
         digests = {e.name: expert_digest(e) for e in self.experts}
         if digests != meta["experts"]:
             changed = sorted(k for k in meta["experts"] if digests.get(k) != meta["experts"][k])
-            raise ValueError(f"experts {changed} differ from those this agent learned with "
-                             "(their weights changed since the checkpoint was written)")
+            raise ValueError(
+                f"experts {changed} differ from those this agent learned with "
+                "(their weights changed since the checkpoint was written)"
+            )
         super()._restore(tensors, meta)
-        self.gate.load_state_dict({k[len("gate/"):]: v for k, v in tensors.items()
-                                   if k.startswith("gate/")})
-        load_optimizer_state("gate_optim", self.gate_trainer.optimizer, tensors,
-                             meta["gate_optim"])
+        self.gate.load_state_dict(
+            {k[len("gate/") :]: v for k, v in tensors.items() if k.startswith("gate/")}
+        )
+        load_optimizer_state("gate_optim", self.gate_trainer.optimizer, tensors, meta["gate_optim"])
         if self.gate_trainer.scale is not None and meta["gate_q_scale"] is not None:
             self.gate_trainer.scale.value.fill_(float(meta["gate_q_scale"]))
         plan = Plan.from_dict(meta["plan"])
         self._plans[self._plan_key(self.env)] = plan  # the plan it learned with, not a new one
         self._guide.reset(plan)
 
-
     def __repr__(self) -> str:
-        return (f"MetaWorldAgent(experts={list(self.expert_names)}, planner="
-                f"{getattr(self.planner, 'name', type(self.planner).__name__)}, "
-                f"alpha={self.cfg.alpha}, lambda={self.cfg.guidance_coef}, "
-                f"{super().__repr__()})")
+        return (
+            f"MetaWorldAgent(experts={list(self.expert_names)}, planner="
+            f"{getattr(self.planner, 'name', type(self.planner).__name__)}, "
+            f"alpha={self.cfg.alpha}, lambda={self.cfg.guidance_coef}, "
+            f"{super().__repr__()})"
+        )

@@ -35,9 +35,14 @@ class PlanPolicy:
     as for `MetaWorldAgent`.
     """
 
-    def __init__(self, env: gym.Env, config: MetaWorldConfig | None = None, *,
-                 library: dict[str, ExpertPolicy] | None = None,
-                 planner: Planner | None = None) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        config: MetaWorldConfig | None = None,
+        *,
+        library: dict[str, ExpertPolicy] | None = None,
+        planner: Planner | None = None,
+    ) -> None:
         base = check_hwm_env(env)
         cfg = config if config is not None else MetaWorldConfig()
         if not isinstance(cfg, MetaWorldConfig):
@@ -46,14 +51,23 @@ class PlanPolicy:
         self.experts, self.cards = select_experts(env, cfg, library)
         self.expert_names = tuple(e.name for e in self.experts)
         self.planner = planner if planner is not None else build_planner(cfg)
-        self.plan = self.planner.plan(cfg.instruction or base.instruction, self.cards,
-                                      targets=base.targets(), predicates=base.predicates())
+        self.plan = self.planner.plan(
+            cfg.instruction or base.instruction,
+            self.cards,
+            targets=base.targets(),
+            predicates=base.predicates(),
+        )
         self.rescaler = ActionRescaler(env.action_space)
-        self.guide = ExpertGuide(env, self.experts, self.cards, self.plan,
-                                 to_agent=self.rescaler.from_env,
-                                 replan=(lambda: self.plan) if cfg.replan else None,
-                                 stall_steps=cfg.stall_steps,
-                                 distributions=cfg.fusion == "precision")
+        self.guide = ExpertGuide(
+            env,
+            self.experts,
+            self.cards,
+            self.plan,
+            to_agent=self.rescaler.from_env,
+            replan=(lambda: self.plan) if cfg.replan else None,
+            stall_steps=cfg.stall_steps,
+            distributions=cfg.fusion == "precision",
+        )
 
     def reset(self) -> None:
         """A new episode: the plan starts over."""
@@ -71,5 +85,9 @@ class PlanPolicy:
 
     def describe(self) -> dict[str, Any]:
         """What produced the actions: the plan (instruction, steps, weights) and the experts."""
-        return {"plan": self.plan.to_dict(), "steps": " → ".join(self.plan.experts),
-                "experts": list(self.expert_names), "fusion": self.cfg.fusion}
+        return {
+            "plan": self.plan.to_dict(),
+            "steps": " → ".join(self.plan.experts),
+            "experts": list(self.expert_names),
+            "fusion": self.cfg.fusion,
+        }

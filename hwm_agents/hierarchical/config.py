@@ -67,8 +67,13 @@ class MetaWorldConfig(TDMPC2Config):
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{key} must be > 0, got {value}")
-        for key in ("guidance_coef", "gate_entropy_coef", "expert_traj_std", "seed_noise",
-                    "mpc_ref_coef"):
+        for key in (
+            "guidance_coef",
+            "gate_entropy_coef",
+            "expert_traj_std",
+            "seed_noise",
+            "mpc_ref_coef",
+        ):
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{key} must be >= 0, got {value}")

@@ -30,8 +30,9 @@ def check_alpha(alpha: float) -> float:
     if isinstance(alpha, bool) or not isinstance(alpha, (int, float)):
         raise TypeError(f"alpha must be a number in [0, 1], got {alpha!r}")
     if not (math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
-        raise ValueError(f"alpha must lie in [0, 1] (paper: {ALPHA}; 1 disables the gate), "
-                         f"got {alpha}")
+        raise ValueError(
+            f"alpha must lie in [0, 1] (paper: {ALPHA}; 1 disables the gate), got {alpha}"
+        )
     return float(alpha)
 
 
@@ -50,8 +51,9 @@ def _tensor(x: ArrayLike, what: str) -> torch.Tensor:
     return t
 
 
-def check_distribution_rows(weights: torch.Tensor, what: str,
-                            tolerance: float = DISTRIBUTION_TOLERANCE) -> None:
+def check_distribution_rows(
+    weights: torch.Tensor, what: str, tolerance: float = DISTRIBUTION_TOLERANCE
+) -> None:
     """Raise unless every row (last dim) of `weights` is finite, >= 0 and sums to 1."""
     with torch.no_grad():
         w = weights.detach()
@@ -61,12 +63,15 @@ def check_distribution_rows(weights: torch.Tensor, what: str,
             raise ValueError(f"{what} holds negative weights (min {w.min().item():.3g})")
         error = (w.sum(-1) - 1.0).abs().max().item()
         if error > tolerance:
-            raise ValueError(f"{what} rows must sum to 1 over the experts (last dim); the worst "
-                             f"row is off by {error:.3g}")
+            raise ValueError(
+                f"{what} rows must sum to 1 over the experts (last dim); the worst "
+                f"row is off by {error:.3g}"
+            )
 
 
-def fuse_weights(w: ArrayLike, p: ArrayLike, alpha: float = ALPHA, *,
-                 check: bool = True) -> torch.Tensor:
+def fuse_weights(
+    w: ArrayLike, p: ArrayLike, alpha: float = ALPHA, *, check: bool = True
+) -> torch.Tensor:
     """w̃ = α·w + (1−α)·p over the last dim (experts); w and p broadcast, e.g. w (N,), p (B, N).
 
     α = 1 returns w exactly (the "no gate" ablation), α = 0 returns p. `check=False` skips the
@@ -75,8 +80,10 @@ def fuse_weights(w: ArrayLike, p: ArrayLike, alpha: float = ALPHA, *,
     alpha = check_alpha(alpha)
     w, p = _tensor(w, "w"), _tensor(p, "p")
     if w.shape[-1] != p.shape[-1]:
-        raise ValueError(f"w has {w.shape[-1]} experts and p has {p.shape[-1]}; both must list "
-                         "the same experts in the same order (last dim)")
+        raise ValueError(
+            f"w has {w.shape[-1]} experts and p has {p.shape[-1]}; both must list "
+            "the same experts in the same order (last dim)"
+        )
     try:
         torch.broadcast_shapes(w.shape, p.shape)
     except RuntimeError:
@@ -91,8 +98,9 @@ def fuse_weights(w: ArrayLike, p: ArrayLike, alpha: float = ALPHA, *,
     return alpha * w + (1.0 - alpha) * p
 
 
-def reference_action(weights: ArrayLike, expert_actions: ArrayLike, *,
-                     check: bool = True) -> torch.Tensor:
+def reference_action(
+    weights: ArrayLike, expert_actions: ArrayLike, *, check: bool = True
+) -> torch.Tensor:
     """a_ref = Σ_i w̃_i a_i: weights (..., N), expert actions (..., N, A) → (..., A).
 
     Leading dims broadcast, so one weight row (N,) can mix a whole batch of expert actions.
@@ -101,21 +109,26 @@ def reference_action(weights: ArrayLike, expert_actions: ArrayLike, *,
     if a.ndim < 2:
         raise ValueError(f"expert_actions must be (..., N, A), got shape {tuple(a.shape)}")
     if w.shape[-1] != a.shape[-2]:
-        raise ValueError(f"weights name {w.shape[-1]} experts but expert_actions has "
-                         f"{a.shape[-2]} (shape {tuple(a.shape)}; expected (..., N, A))")
+        raise ValueError(
+            f"weights name {w.shape[-1]} experts but expert_actions has "
+            f"{a.shape[-2]} (shape {tuple(a.shape)}; expected (..., N, A))"
+        )
     try:
         torch.broadcast_shapes(w.shape[:-1], a.shape[:-2])
     except RuntimeError:
-        raise ValueError(f"weights {tuple(w.shape)} and expert_actions {tuple(a.shape)} have "
-                         "batch dims that do not broadcast") from None
+        raise ValueError(
+            f"weights {tuple(w.shape)} and expert_actions {tuple(a.shape)} have "
+            "batch dims that do not broadcast"
+        ) from None
     if check:
         check_distribution_rows(w, "weights")
     dtype = torch.promote_types(w.dtype, a.dtype)
     return (w.to(dtype).unsqueeze(-1) * a.to(dtype)).sum(-2)
 
 
-def precision_fusion(weights: ArrayLike, means: ArrayLike, stds: ArrayLike, *,
-                     check: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
+def precision_fusion(
+    weights: ArrayLike, means: ArrayLike, stds: ArrayLike, *, check: bool = True
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The weighted product of the experts' diagonal Gaussians: (mean, std), each (..., A).
 
     Raising each expert's N(μ_i, σ_i²) to its weight w_i and multiplying gives, per action dim, a
@@ -127,15 +140,19 @@ def precision_fusion(weights: ArrayLike, means: ArrayLike, stds: ArrayLike, *,
     w = _tensor(weights, "weights")
     mu, sigma = _tensor(means, "means"), _tensor(stds, "stds")
     if mu.ndim < 2 or mu.shape != sigma.shape:
-        raise ValueError(f"means and stds must both be (..., N, A) of one shape, got "
-                         f"{tuple(mu.shape)} and {tuple(sigma.shape)}")
+        raise ValueError(
+            f"means and stds must both be (..., N, A) of one shape, got "
+            f"{tuple(mu.shape)} and {tuple(sigma.shape)}"
+        )
     if w.shape[-1] != mu.shape[-2]:
         raise ValueError(f"weights name {w.shape[-1]} experts but means has {mu.shape[-2]}")
     if check:
         check_distribution_rows(w, "weights")
         if not bool((sigma.detach() > 0).all()) or not bool(torch.isfinite(sigma.detach()).all()):
-            raise ValueError("stds must be finite and > 0 (an expert with std 0 has infinite "
-                             "precision; clamp it to a floor first)")
+            raise ValueError(
+                "stds must be finite and > 0 (an expert with std 0 has infinite "
+                "precision; clamp it to a floor first)"
+            )
     dtype = torch.promote_types(torch.promote_types(w.dtype, mu.dtype), sigma.dtype)
     w, mu, sigma = w.to(dtype), mu.to(dtype), sigma.to(dtype)
     scaled = w.unsqueeze(-1) / sigma.square()  # (..., N, A): w_i / σ_i²
@@ -144,8 +161,9 @@ def precision_fusion(weights: ArrayLike, means: ArrayLike, stds: ArrayLike, *,
     return mean, precision.rsqrt()
 
 
-def fused_action(weights: torch.Tensor, expert_actions: np.ndarray,
-                 stds: np.ndarray | None = None) -> np.ndarray:
+def fused_action(
+    weights: torch.Tensor, expert_actions: np.ndarray, stds: np.ndarray | None = None
+) -> np.ndarray:
     """One acting step's a_ref from fused weights (N,) and the experts' actions (N, A): linear,
     or precision-weighted when their stds (N, A, > 0) are given; clipped to [-1, 1], float32.
     Unchecked (the acting path; the inputs come from the guide)."""
@@ -153,13 +171,15 @@ def fused_action(weights: torch.Tensor, expert_actions: np.ndarray,
     if stds is None:
         a_ref = reference_action(weights, actions, check=False)
     else:
-        a_ref, _ = precision_fusion(weights, actions, torch.from_numpy(np.asarray(stds)),
-                                    check=False)
+        a_ref, _ = precision_fusion(
+            weights, actions, torch.from_numpy(np.asarray(stds)), check=False
+        )
     return a_ref.clamp(-1, 1).numpy().astype(np.float32)
 
 
-def fuse_actions(w: np.ndarray, p: np.ndarray, expert_actions: np.ndarray,
-                 alpha: float = ALPHA) -> np.ndarray:
+def fuse_actions(
+    w: np.ndarray, p: np.ndarray, expert_actions: np.ndarray, alpha: float = ALPHA
+) -> np.ndarray:
     """The numpy path for acting: a_ref from w (N,), p (N,) or (B, N) and actions (N, A) or
     (B, N, A); returns float32 (A,) or (B, A). Same checks as the torch functions."""
     with torch.no_grad():

@@ -51,7 +51,10 @@ QFunction = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 """(x (B, D), a (B, A)) → Q (B,); e.g. TD-MPC2's two_hot.decode(q_logits(z, a)) ensemble mean."""
 
 ACTIVATIONS: dict[str, Callable[[], nn.Module]] = {
-    "mish": Mish, "elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh,
+    "mish": Mish,
+    "elu": nn.ELU,
+    "relu": nn.ReLU,
+    "tanh": nn.Tanh,
 }
 
 
@@ -74,9 +77,15 @@ class StateGate(nn.Module):
         an untrained gate barely disturbs the plan.
     """
 
-    def __init__(self, input_dim: int, n_experts: int, hidden: Sequence[int] = (256, 256),
-                 embed_dim: int = 64, activation: str = "mish",
-                 psi_init_std: float = 0.01) -> None:
+    def __init__(
+        self,
+        input_dim: int,
+        n_experts: int,
+        hidden: Sequence[int] = (256, 256),
+        embed_dim: int = 64,
+        activation: str = "mish",
+        psi_init_std: float = 0.01,
+    ) -> None:
         super().__init__()
         self.input_dim = _positive_int(input_dim, "input_dim")
         self.n_experts = _positive_int(n_experts, "n_experts")
@@ -86,29 +95,40 @@ class StateGate(nn.Module):
         self.hidden = tuple(_positive_int(h, "each hidden width") for h in hidden)
         if activation not in ACTIVATIONS:
             raise ValueError(f"activation {activation!r} is not one of {sorted(ACTIVATIONS)}")
-        if not (isinstance(psi_init_std, (int, float)) and math.isfinite(psi_init_std)
-                and psi_init_std >= 0):
+        if not (
+            isinstance(psi_init_std, (int, float))
+            and math.isfinite(psi_init_std)
+            and psi_init_std >= 0
+        ):
             raise ValueError(f"psi_init_std must be finite and >= 0, got {psi_init_std!r}")
         self.activation = activation
         dims = [self.input_dim, *self.hidden]
-        layers: list[nn.Module] = [NormedLinear(dims[i], dims[i + 1], ACTIVATIONS[activation]())
-                                   for i in range(len(self.hidden))]
+        layers: list[nn.Module] = [
+            NormedLinear(dims[i], dims[i + 1], ACTIVATIONS[activation]())
+            for i in range(len(self.hidden))
+        ]
         layers.append(nn.Linear(dims[-1], self.embed_dim))
         self.phi = nn.Sequential(*layers)
         self.psi = nn.Parameter(torch.randn(self.n_experts, self.embed_dim) * psi_init_std)
 
     def extra_repr(self) -> str:
-        return (f"input_dim={self.input_dim}, n_experts={self.n_experts}, hidden={self.hidden}, "
-                f"embed_dim={self.embed_dim}, activation={self.activation!r}")
+        return (
+            f"input_dim={self.input_dim}, n_experts={self.n_experts}, hidden={self.hidden}, "
+            f"embed_dim={self.embed_dim}, activation={self.activation!r}"
+        )
 
     def logits(self, x: torch.Tensor) -> torch.Tensor:
         """φ(x)ᵀψ_i for x (B, input_dim) or (input_dim,) → (B, N) or (N,)."""
         if not isinstance(x, torch.Tensor) or not x.is_floating_point():
-            raise TypeError(f"gate input must be a float tensor, got {type(x).__name__}"
-                            + (f" of {x.dtype}" if isinstance(x, torch.Tensor) else ""))
+            raise TypeError(
+                f"gate input must be a float tensor, got {type(x).__name__}"
+                + (f" of {x.dtype}" if isinstance(x, torch.Tensor) else "")
+            )
         if x.ndim not in (1, 2) or x.shape[-1] != self.input_dim:
-            raise ValueError(f"gate input must be ({self.input_dim},) or (batch, "
-                             f"{self.input_dim}), got {tuple(x.shape)}")
+            raise ValueError(
+                f"gate input must be ({self.input_dim},) or (batch, "
+                f"{self.input_dim}), got {tuple(x.shape)}"
+            )
         return self.phi(x) @ self.psi.T
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -123,17 +143,22 @@ def entropy(logits: torch.Tensor) -> torch.Tensor:
 
 
 def check_entropy_coef(entropy_coef: float) -> float:
-    if isinstance(entropy_coef, bool) or not (isinstance(entropy_coef, (int, float))
-                                              and math.isfinite(entropy_coef)
-                                              and entropy_coef >= 0):
+    if isinstance(entropy_coef, bool) or not (
+        isinstance(entropy_coef, (int, float)) and math.isfinite(entropy_coef) and entropy_coef >= 0
+    ):
         raise ValueError(f"entropy_coef must be a finite number >= 0, got {entropy_coef!r}")
     return float(entropy_coef)
 
 
-def _gate_terms(gate: StateGate, x: torch.Tensor, w: torch.Tensor,
-                expert_actions: torch.Tensor, q_fn: QFunction, alpha: float,
-                expert_stds: torch.Tensor | None = None
-                ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _gate_terms(
+    gate: StateGate,
+    x: torch.Tensor,
+    w: torch.Tensor,
+    expert_actions: torch.Tensor,
+    q_fn: QFunction,
+    alpha: float,
+    expert_stds: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Q(x, a_ref) (B,), H(p) (B,) and p (B, N), differentiable in the gate only."""
     if not isinstance(gate, StateGate):
         raise TypeError(f"gate must be a StateGate, got {type(gate).__name__}")
@@ -148,16 +173,19 @@ def _gate_terms(gate: StateGate, x: torch.Tensor, w: torch.Tensor,
         raise ValueError(f"x must be a batch (B, {gate.input_dim}), got {tuple(x.shape)}")
     batch = x.shape[0]
     if a.ndim != 3 or a.shape[:2] != (batch, gate.n_experts):
-        raise ValueError(f"expert_actions must be (B={batch}, N={gate.n_experts}, A), got "
-                         f"{tuple(a.shape)}")
+        raise ValueError(
+            f"expert_actions must be (B={batch}, N={gate.n_experts}, A), got {tuple(a.shape)}"
+        )
     if w.shape not in ((gate.n_experts,), (batch, gate.n_experts)):
-        raise ValueError(f"w must be (N={gate.n_experts},) or (B={batch}, N), got "
-                         f"{tuple(w.shape)}")
+        raise ValueError(f"w must be (N={gate.n_experts},) or (B={batch}, N), got {tuple(w.shape)}")
     check_distribution_rows(w, "w")
-    if expert_stds is not None and (expert_stds.shape != a.shape
-                                    or not bool((expert_stds > 0).all())):
-        raise ValueError(f"expert_stds must be > 0 and shaped like expert_actions "
-                         f"{tuple(a.shape)}, got {tuple(expert_stds.shape)}")
+    if expert_stds is not None and (
+        expert_stds.shape != a.shape or not bool((expert_stds > 0).all())
+    ):
+        raise ValueError(
+            f"expert_stds must be > 0 and shaped like expert_actions "
+            f"{tuple(a.shape)}, got {tuple(expert_stds.shape)}"
+        )
     logits = gate.logits(x)
     p = F.softmax(logits, dim=-1)
     w_tilde = fuse_weights(w, p, alpha, check=False)
@@ -168,23 +196,41 @@ def _gate_terms(gate: StateGate, x: torch.Tensor, w: torch.Tensor,
     q = q_fn(x, a_ref)
     if not isinstance(q, torch.Tensor) or q.shape != (batch,):
         shape = tuple(q.shape) if isinstance(q, torch.Tensor) else type(q).__name__
-        raise ValueError(f"q_fn must return Q values of shape (B,) = ({batch},), got {shape} "
-                         "(squeeze a trailing ensemble or value dim)")
+        raise ValueError(
+            f"q_fn must return Q values of shape (B,) = ({batch},), got {shape} "
+            "(squeeze a trailing ensemble or value dim)"
+        )
     return q, entropy(logits), p
 
 
-def _compose(q: torch.Tensor, h: torch.Tensor, p: torch.Tensor, entropy_coef: float,
-             q_scale: float | torch.Tensor) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+def _compose(
+    q: torch.Tensor,
+    h: torch.Tensor,
+    p: torch.Tensor,
+    entropy_coef: float,
+    q_scale: float | torch.Tensor,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     loss = -(q / q_scale).mean() - entropy_coef * h.mean()
-    terms = {"q": q.detach().mean(), "entropy": h.detach().mean(),
-             "p_max": p.detach().max(-1).values.mean()}
+    terms = {
+        "q": q.detach().mean(),
+        "entropy": h.detach().mean(),
+        "p_max": p.detach().max(-1).values.mean(),
+    }
     return loss, terms
 
 
-def gate_loss(gate: StateGate, x: torch.Tensor, w: torch.Tensor, expert_actions: torch.Tensor,
-              q_fn: QFunction, alpha: float = ALPHA, entropy_coef: float = ENTROPY_COEF, *,
-              q_scale: float | torch.Tensor = 1.0, expert_stds: torch.Tensor | None = None
-              ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+def gate_loss(
+    gate: StateGate,
+    x: torch.Tensor,
+    w: torch.Tensor,
+    expert_actions: torch.Tensor,
+    q_fn: QFunction,
+    alpha: float = ALPHA,
+    entropy_coef: float = ENTROPY_COEF,
+    *,
+    q_scale: float | torch.Tensor = 1.0,
+    expert_stds: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """L = −mean Q(x, a_ref)/q_scale − entropy_coef · mean H(p); see the module docstring.
 
     x (B, D): the gate's input, also what q_fn is evaluated at. w (N,) or (B, N): the plan's
@@ -217,14 +263,21 @@ class GateTrainer:
     scale_tau: rate of the running Q scale S (TD-MPC2's 0.01); None keeps S = 1.
     """
 
-    def __init__(self, gate: StateGate, lr: float = 1e-3, alpha: float = ALPHA,
-                 entropy_coef: float = ENTROPY_COEF, grad_clip: float | None = 10.0,
-                 scale_tau: float | None = 0.01) -> None:
+    def __init__(
+        self,
+        gate: StateGate,
+        lr: float = 1e-3,
+        alpha: float = ALPHA,
+        entropy_coef: float = ENTROPY_COEF,
+        grad_clip: float | None = 10.0,
+        scale_tau: float | None = 0.01,
+    ) -> None:
         if not isinstance(gate, StateGate):
             raise TypeError(f"gate must be a StateGate, got {type(gate).__name__}")
         for what, value in [("lr", lr), ("grad_clip", grad_clip), ("scale_tau", scale_tau)]:
-            if value is not None and not (isinstance(value, (int, float))
-                                          and math.isfinite(value) and value > 0):
+            if value is not None and not (
+                isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+            ):
                 raise ValueError(f"{what} must be a finite number > 0, got {value!r}")
         if scale_tau is not None and scale_tau > 1:
             raise ValueError(f"scale_tau is a rate in (0, 1], got {scale_tau}")
@@ -242,15 +295,22 @@ class GateTrainer:
             return torch.as_tensor(np.array(x), device=device, dtype=dtype)
         return x.to(device=device, dtype=dtype)
 
-    def step(self, x: torch.Tensor | np.ndarray, w: torch.Tensor | np.ndarray,
-             expert_actions: torch.Tensor | np.ndarray, q_fn: QFunction,
-             expert_stds: torch.Tensor | np.ndarray | None = None) -> dict[str, float]:
+    def step(
+        self,
+        x: torch.Tensor | np.ndarray,
+        w: torch.Tensor | np.ndarray,
+        expert_actions: torch.Tensor | np.ndarray,
+        q_fn: QFunction,
+        expert_stds: torch.Tensor | np.ndarray | None = None,
+    ) -> dict[str, float]:
         """One Adam step on a batch (precision fusion with `expert_stds`, as `gate_loss`);
         returns loss, q, entropy, p_max, grad_norm, q_scale."""
         if self.scale is not None and self.scale.value.device != self.gate.psi.device:
-            raise RuntimeError(f"the gate is on {self.gate.psi.device} but its trainer was built "
-                               f"on {self.scale.value.device}; move the gate first, then build "
-                               "the GateTrainer")
+            raise RuntimeError(
+                f"the gate is on {self.gate.psi.device} but its trainer was built "
+                f"on {self.scale.value.device}; move the gate first, then build "
+                "the GateTrainer"
+            )
         x, w, a = self._tensor(x), self._tensor(w), self._tensor(expert_actions)
         stds = None if expert_stds is None else self._tensor(expert_stds)
         with torch.enable_grad():  # a step inside an acting loop's no_grad() still trains
@@ -266,8 +326,12 @@ class GateTrainer:
         max_norm = self.grad_clip if self.grad_clip is not None else float("inf")
         grad_norm = torch.nn.utils.clip_grad_norm_(params, max_norm)
         self.optimizer.step()
-        return {"loss": loss.item(), "grad_norm": float(grad_norm), "q_scale": float(scale),
-                **{k: v.item() for k, v in terms.items()}}
+        return {
+            "loss": loss.item(),
+            "grad_norm": float(grad_norm),
+            "q_scale": float(scale),
+            **{k: v.item() for k, v in terms.items()},
+        }
 
     def state_dict(self) -> dict[str, Any]:
         scale = None if self.scale is None else float(self.scale.value)
@@ -276,11 +340,14 @@ class GateTrainer:
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         keys = sorted(state) if isinstance(state, Mapping) else type(state).__name__
         if keys != ["optimizer", "q_scale"]:
-            raise ValueError("a GateTrainer state needs exactly the keys 'optimizer' and "
-                             f"'q_scale', got {keys}")
+            raise ValueError(
+                f"a GateTrainer state needs exactly the keys 'optimizer' and 'q_scale', got {keys}"
+            )
         if (state["q_scale"] is None) != (self.scale is None):
-            raise ValueError("the state's Q scale does not match this trainer's scale_tau "
-                             "(one of them has scale_tau=None)")
+            raise ValueError(
+                "the state's Q scale does not match this trainer's scale_tau "
+                "(one of them has scale_tau=None)"
+            )
         self.optimizer.load_state_dict(state["optimizer"])
         if self.scale is not None:
             self.scale.value.fill_(float(state["q_scale"]))

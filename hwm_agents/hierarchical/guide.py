@@ -37,9 +37,11 @@ def check_hwm_env(env: gym.Env) -> Any:
     base = env.unwrapped
     missing = [name for name in HWM_ATTRIBUTES if not hasattr(base, name)]
     if missing:
-        raise TypeError(f"{type(base).__name__} lacks {missing}: the MetaWorld agent needs an "
-                        "HWM env (an instruction, predicates, targets and a named observation "
-                        "layout), e.g. gym.make('HWM-Door-v0')")
+        raise TypeError(
+            f"{type(base).__name__} lacks {missing}: the MetaWorld agent needs an "
+            "HWM env (an instruction, predicates, targets and a named observation "
+            "layout), e.g. gym.make('HWM-Door-v0')"
+        )
     return base
 
 
@@ -55,16 +57,20 @@ def expert_digest(expert: ExpertPolicy) -> str:
 def build_planner(cfg: MetaWorldConfig) -> Planner:
     """The planner backend `cfg` names, with its settings."""
     if cfg.planner == "http":
-        return make_planner("http", base_url=cfg.planner_base_url, model=cfg.planner_model,
-                            temperature=cfg.planner_temperature)
+        return make_planner(
+            "http",
+            base_url=cfg.planner_base_url,
+            model=cfg.planner_model,
+            temperature=cfg.planner_temperature,
+        )
     if cfg.planner == "embedding":
         return make_planner("embedding", temperature=cfg.planner_temperature)
     return make_planner("uniform")
 
 
-def select_experts(env: gym.Env, cfg: MetaWorldConfig,
-                   library: dict[str, ExpertPolicy] | None = None
-                   ) -> tuple[tuple[ExpertPolicy, ...], tuple[ExpertCard, ...]]:
+def select_experts(
+    env: gym.Env, cfg: MetaWorldConfig, library: dict[str, ExpertPolicy] | None = None
+) -> tuple[tuple[ExpertPolicy, ...], tuple[ExpertCard, ...]]:
     """The experts (and their cards) that act on `env`: `library` or the shipped library's
     trained ones, narrowed to `cfg.experts` when set, keeping those that can run on `env`
     (an expert `cfg.experts` names that cannot is an error; so is none at all)."""
@@ -76,34 +82,45 @@ def select_experts(env: gym.Env, cfg: MetaWorldConfig,
         names = cfg.experts or [name for name in cards if has_weights(name)]
         library = {name: load_expert(name) for name in names}
     elif not isinstance(library, dict) or not all(
-            isinstance(e, ExpertPolicy) for e in library.values()):
-        raise TypeError("library must map expert names to ExpertPolicy objects "
-                        "(hwm_agents.experts.load_library())")
+        isinstance(e, ExpertPolicy) for e in library.values()
+    ):
+        raise TypeError(
+            "library must map expert names to ExpertPolicy objects "
+            "(hwm_agents.experts.load_library())"
+        )
     elif cfg.experts is not None:
         missing = [name for name in cfg.experts if name not in library]
         if missing:
-            raise KeyError(f"config.experts names {missing}, not in the library given "
-                           f"({sorted(library)})")
+            raise KeyError(
+                f"config.experts names {missing}, not in the library given ({sorted(library)})"
+            )
         library = {name: library[name] for name in cfg.experts}
     action_dim = int(np.prod(env.action_space.shape))
     chosen, chosen_cards, skipped = [], [], []
     for name, expert in library.items():
         if name not in cards:
-            raise KeyError(f"expert {name!r} has no card in the library ({sorted(cards)}); "
-                           "the planner matches instructions against cards")
-        runs = expert.action_dim == action_dim and expert_sources(
-            expert, cards[name], base.obs_layout, base.target_parts) is not None
+            raise KeyError(
+                f"expert {name!r} has no card in the library ({sorted(cards)}); "
+                "the planner matches instructions against cards"
+            )
+        runs = (
+            expert.action_dim == action_dim
+            and expert_sources(expert, cards[name], base.obs_layout, base.target_parts) is not None
+        )
         if not runs:
             skipped.append(name)
             continue
         chosen.append(expert)
         chosen_cards.append(cards[name])
     if skipped and cfg.experts is not None:
-        raise ValueError(f"experts {skipped} cannot run on this env (its observation parts "
-                         f"are {sorted(base.obs_layout)}, its targets {base.target_parts})")
+        raise ValueError(
+            f"experts {skipped} cannot run on this env (its observation parts "
+            f"are {sorted(base.obs_layout)}, its targets {base.target_parts})"
+        )
     if not chosen:
-        raise ValueError("no trained expert can run on this env; train one with "
-                         "`hwm-zoo train-expert NAME`")
+        raise ValueError(
+            "no trained expert can run on this env; train one with `hwm-zoo train-expert NAME`"
+        )
     return tuple(chosen), tuple(chosen_cards)
 
 
@@ -111,8 +128,12 @@ def _size(part: slice) -> int:
     return part.stop - part.start
 
 
-def expert_sources(expert: ExpertPolicy, card: ExpertCard, layout: Mapping[str, slice],
-                   target_parts: Mapping[str, str]) -> dict[str, str | None] | None:
+def expert_sources(
+    expert: ExpertPolicy,
+    card: ExpertCard,
+    layout: Mapping[str, slice],
+    target_parts: Mapping[str, str],
+) -> dict[str, str | None] | None:
     """For each part the expert reads: the env part that feeds it by default (None: zeros, for a
     target slot with no unique stand-in); None if the expert cannot run on this layout."""
     sources: dict[str, str | None] = {}
@@ -121,8 +142,11 @@ def expert_sources(expert: ExpertPolicy, card: ExpertCard, layout: Mapping[str, 
         if part in layout and _size(layout[part]) == size:
             sources[part] = part
         elif part == card.target_slot:
-            fits = [p for p in dict.fromkeys(target_parts.values())
-                    if p in layout and _size(layout[p]) == size]
+            fits = [
+                p
+                for p in dict.fromkeys(target_parts.values())
+                if p in layout and _size(layout[p]) == size
+            ]
             sources[part] = fits[0] if len(fits) == 1 else None
             if not fits:
                 return None  # no env target can ever feed the slot
@@ -134,11 +158,18 @@ def expert_sources(expert: ExpertPolicy, card: ExpertCard, layout: Mapping[str, 
 class ExpertGuide:
     """Plan runner + expert inputs for one env; `step(obs)` gives w and the experts' actions."""
 
-    def __init__(self, env: gym.Env, experts: Sequence[ExpertPolicy],
-                 cards: Sequence[ExpertCard], plan: Plan, *,
-                 to_agent: Callable[[np.ndarray], np.ndarray],
-                 replan: Callable[[], Plan] | None, stall_steps: int,
-                 distributions: bool = False) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        experts: Sequence[ExpertPolicy],
+        cards: Sequence[ExpertCard],
+        plan: Plan,
+        *,
+        to_agent: Callable[[np.ndarray], np.ndarray],
+        replan: Callable[[], Plan] | None,
+        stall_steps: int,
+        distributions: bool = False,
+    ) -> None:
         self.env = env
         self.base = check_hwm_env(env)
         self.layout = dict(self.base.obs_layout)
@@ -150,13 +181,19 @@ class ExpertGuide:
         for expert, card in zip(self.experts, self.cards, strict=True):
             sources = expert_sources(expert, card, self.layout, self.base.target_parts)
             if sources is None:
-                raise ValueError(f"expert {expert.name!r} cannot run on this env: it reads "
-                                 f"{list(expert.obs_parts)}, the env has {sorted(self.layout)} "
-                                 f"and targets {self.base.target_parts}")
+                raise ValueError(
+                    f"expert {expert.name!r} cannot run on this env: it reads "
+                    f"{list(expert.obs_parts)}, the env has {sorted(self.layout)} "
+                    f"and targets {self.base.target_parts}"
+                )
             self.sources.append(sources)
         self.runner = PlanRunner.for_env(
-            plan, env, self.cards, stall_steps=stall_steps,
-            replan=(lambda _plan, _index, _predicates: replan()) if replan else None)
+            plan,
+            env,
+            self.cards,
+            stall_steps=stall_steps,
+            replan=(lambda _plan, _index, _predicates: replan()) if replan else None,
+        )
 
     def reset(self, plan: Plan | None = None) -> None:
         self.runner.reset(plan)
@@ -172,8 +209,11 @@ class ExpertGuide:
             parts = {}
             for part, source in sources.items():
                 source = binding.get(part, source) if source != part else part
-                parts[part] = obs[self.layout[source]] if source is not None else \
-                    np.zeros(expert.part_sizes[part], np.float32)
+                parts[part] = (
+                    obs[self.layout[source]]
+                    if source is not None
+                    else np.zeros(expert.part_sizes[part], np.float32)
+                )
             if self.distributions:
                 gaussian = expert.distribution(parts)
                 means.append(gaussian.mean)

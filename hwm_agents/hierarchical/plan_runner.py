@@ -51,25 +51,33 @@ class PlanRunner:
     stall_steps: see `STALL_STEPS`.
     """
 
-    def __init__(self, plan: Plan, cards: Sequence[ExpertCard],
-                 predicates: Collection[str] | Mapping[str, Any],
-                 target_parts: Mapping[str, str], *,
-                 targets: Collection[str] | Mapping[str, Any] | None = None,
-                 replan: ReplanFn | None = None, stall_steps: int = STALL_STEPS) -> None:
+    def __init__(
+        self,
+        plan: Plan,
+        cards: Sequence[ExpertCard],
+        predicates: Collection[str] | Mapping[str, Any],
+        target_parts: Mapping[str, str],
+        *,
+        targets: Collection[str] | Mapping[str, Any] | None = None,
+        replan: ReplanFn | None = None,
+        stall_steps: int = STALL_STEPS,
+    ) -> None:
         self.cards = check_cards(cards)
         self.expert_names = tuple(card.name for card in self.cards)
         self.predicate_names = check_names(predicates, "predicates")
         if not isinstance(target_parts, Mapping) or not all(
-                isinstance(k, str) and isinstance(v, str) and k and v
-                for k, v in target_parts.items()):
-            raise TypeError(f"target_parts must map target name -> observation part name, got "
-                            f"{target_parts!r}")
+            isinstance(k, str) and isinstance(v, str) and k and v for k, v in target_parts.items()
+        ):
+            raise TypeError(
+                f"target_parts must map target name -> observation part name, got {target_parts!r}"
+            )
         self.target_parts = dict(target_parts)
-        self.target_names = check_names(targets if targets is not None else target_parts,
-                                        "targets")
+        self.target_names = check_names(targets if targets is not None else target_parts, "targets")
         if replan is not None and not callable(replan):
-            raise TypeError(f"replan must be callable (plan, step_index, predicates) -> Plan | "
-                            f"None, or None; got {type(replan).__name__}")
+            raise TypeError(
+                f"replan must be callable (plan, step_index, predicates) -> Plan | "
+                f"None, or None; got {type(replan).__name__}"
+            )
         if isinstance(stall_steps, bool) or not isinstance(stall_steps, int) or stall_steps < 1:
             raise ValueError(f"stall_steps must be a positive int, got {stall_steps!r}")
         self.replan_fn = replan
@@ -77,16 +85,20 @@ class PlanRunner:
         self.reset(plan)
 
     @classmethod
-    def for_env(cls, plan: Plan, env: gym.Env, cards: Sequence[ExpertCard],
-                **kwargs: Any) -> PlanRunner:
+    def for_env(
+        cls, plan: Plan, env: gym.Env, cards: Sequence[ExpertCard], **kwargs: Any
+    ) -> PlanRunner:
         """A runner checked against `env`'s predicates, targets and target parts."""
         base = env.unwrapped
         for attribute in ("predicates", "targets", "target_parts"):
             if not hasattr(base, attribute):
-                raise TypeError(f"{type(base).__name__} has no {attribute!r}; PlanRunner needs "
-                                "an HWM env (hwm_envs)")
-        return cls(plan, cards, base.predicates(), base.target_parts,
-                   targets=base.targets(), **kwargs)
+                raise TypeError(
+                    f"{type(base).__name__} has no {attribute!r}; PlanRunner needs "
+                    "an HWM env (hwm_envs)"
+                )
+        return cls(
+            plan, cards, base.predicates(), base.target_parts, targets=base.targets(), **kwargs
+        )
 
     # --- episode control -----------------------------------------------------------------------
 
@@ -107,8 +119,10 @@ class PlanRunner:
     def update(self, predicates: Mapping[str, bool]) -> PlanStep:
         """Advance on the predicates of the current state; returns the step to act with now."""
         if not isinstance(predicates, Mapping):
-            raise TypeError(f"predicates must be a mapping name -> bool (env.unwrapped."
-                            f"predicates()), got {type(predicates).__name__}")
+            raise TypeError(
+                f"predicates must be a mapping name -> bool (env.unwrapped."
+                f"predicates()), got {type(predicates).__name__}"
+            )
         self.updates += 1
         self._advance(predicates)
         if self.done or self.step.until is None:
@@ -142,10 +156,17 @@ class PlanRunner:
     @property
     def log(self) -> dict[str, Any]:
         """Counters for the agent's metrics and episode logs."""
-        return {"plan_step": self.index, "plan_steps": len(self.plan.steps),
-                "plan_expert": self.step.expert, "steps_in_step": self.steps_in_step,
-                "plan_done": self.done, "advances": self.advances, "stalls": self.stalls,
-                "replans": self.replans, "stalls_kept": self.stalls_kept}
+        return {
+            "plan_step": self.index,
+            "plan_steps": len(self.plan.steps),
+            "plan_expert": self.step.expert,
+            "steps_in_step": self.steps_in_step,
+            "plan_done": self.done,
+            "advances": self.advances,
+            "stalls": self.stalls,
+            "replans": self.replans,
+            "stalls_kept": self.stalls_kept,
+        }
 
     # --- internals -------------------------------------------------------------------------------
 
@@ -159,21 +180,27 @@ class PlanRunner:
                     raise PlanError(
                         f"step {i} binds {slot!r} to target {target!r}, which the env does not "
                         f"publish as an observation part (target_parts: {self.target_parts}); "
-                        "an expert can only be fed a target it can observe")
+                        "an expert can only be fed a target it can observe"
+                    )
         return plan
 
     def _holds(self, predicates: Mapping[str, bool], name: str) -> bool:
         if name not in predicates:
-            raise KeyError(f"the plan's step {self.index} waits on predicate {name!r}, missing "
-                           f"from the predicates given to update() (got {sorted(predicates)})")
+            raise KeyError(
+                f"the plan's step {self.index} waits on predicate {name!r}, missing "
+                f"from the predicates given to update() (got {sorted(predicates)})"
+            )
         value = predicates[name]
         if not isinstance(value, (bool, np.bool_)):
             raise TypeError(f"predicate {name!r} must be a bool, got {value!r}")
         return bool(value)
 
     def _advance(self, predicates: Mapping[str, bool]) -> None:
-        while not self.done and self.step.until is not None and \
-                self._holds(predicates, self.step.until):
+        while (
+            not self.done
+            and self.step.until is not None
+            and self._holds(predicates, self.step.until)
+        ):
             if self.index == len(self.plan.steps) - 1:
                 self.done = True
             else:

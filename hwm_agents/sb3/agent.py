@@ -58,8 +58,19 @@ from hwm_agents.sb3.config import ACTIVATIONS, SB3PPOConfig, SB3SACConfig
 
 RUNTIME_KEYS = ("device", "threads")  # may change between save and load
 BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
-META_KEYS = ("kind", "config", "obs_dim", "action_dim", "action_low", "action_high",
-             "num_timesteps", "num_episodes", "num_updates", "optimizers", "normalizer")
+META_KEYS = (
+    "kind",
+    "config",
+    "obs_dim",
+    "action_dim",
+    "action_low",
+    "action_high",
+    "num_timesteps",
+    "num_episodes",
+    "num_updates",
+    "optimizers",
+    "normalizer",
+)
 
 
 def _box(low: Any, high: Any) -> str:
@@ -77,8 +88,13 @@ def _monitored_copy(spec: gym.envs.registration.EnvSpec) -> gym.Env:
 class _EpisodeEvents(BaseCallback):
     """Turns SB3's per-step callback into the protocol's per-episode one, with the CSV log."""
 
-    def __init__(self, agent: SB3Agent, callback: Callback | None, logger: CSVLogger | None,
-                 progress: Progress) -> None:
+    def __init__(
+        self,
+        agent: SB3Agent,
+        callback: Callback | None,
+        logger: CSVLogger | None,
+        progress: Progress,
+    ) -> None:
         super().__init__()
         self.agent, self.user_callback, self.csv, self.progress = agent, callback, logger, progress
         self.started = time.time()
@@ -92,13 +108,24 @@ class _EpisodeEvents(BaseCallback):
                 continue
             agent.num_episodes += 1
             metrics = agent.train_metrics()
-            event = TrainEvent(int(self.model.num_timesteps), agent.num_episodes,
-                               float(info["episode"]["r"]), int(info["episode"]["l"]), metrics)
+            event = TrainEvent(
+                int(self.model.num_timesteps),
+                agent.num_episodes,
+                float(info["episode"]["r"]),
+                int(info["episode"]["l"]),
+                metrics,
+            )
             if self.csv is not None:
-                self.csv.log({"step": event.step, "episode": event.episode,
-                              "return": event.episode_return, "length": event.episode_length,
-                              "wall_s": time.time() - self.started,
-                              **{k: metrics.get(k, math.nan) for k in agent.METRICS}})
+                self.csv.log(
+                    {
+                        "step": event.step,
+                        "episode": event.episode,
+                        "return": event.episode_return,
+                        "length": event.episode_length,
+                        "wall_s": time.time() - self.started,
+                        **{k: metrics.get(k, math.nan) for k in agent.METRICS},
+                    }
+                )
             self.progress.update(0, ret=event.episode_return)
             if self.user_callback is not None and self.user_callback(agent, event) is False:
                 self.stopped = True
@@ -114,14 +141,14 @@ class SB3Agent(Agent):
     ALGORITHM: ClassVar[type[BaseAlgorithm]]
     METRICS: ClassVar[tuple[str, ...]]  # train.csv columns beyond step/episode/return/...
 
-    def __init__(self, env: gym.Env, config: SB3PPOConfig | SB3SACConfig | None = None,
-                 **overrides: Any) -> None:
+    def __init__(
+        self, env: gym.Env, config: SB3PPOConfig | SB3SACConfig | None = None, **overrides: Any
+    ) -> None:
         self.obs_dim, self.action_dim = check_box_env(env)
         base = config if config is not None else self.CONFIG()
         if not isinstance(base, self.CONFIG):
             raise TypeError(f"config must be a {self.CONFIG.__name__}, got {type(base).__name__}")
-        self.config = from_dict(self.CONFIG, {**to_dict(base), **overrides}) if overrides \
-            else base
+        self.config = from_dict(self.CONFIG, {**to_dict(base), **overrides}) if overrides else base
         cfg = self.config
         self.env = env
         self.device = resolve_device(cfg.device)
@@ -131,9 +158,15 @@ class SB3Agent(Agent):
         self.normalizer = self.vec_env if isinstance(self.vec_env, VecNormalize) else None
         policy_kwargs = cfg.policy_kwargs()
         policy_kwargs["activation_fn"] = getattr(torch.nn, ACTIVATIONS[cfg.activation])
-        self.model = self.ALGORITHM("MlpPolicy", self.vec_env, policy_kwargs=policy_kwargs,
-                                    seed=cfg.seed, device=self.device, verbose=0,
-                                    **cfg.sb3_kwargs())  # seeds python, numpy, torch, envs
+        self.model = self.ALGORITHM(
+            "MlpPolicy",
+            self.vec_env,
+            policy_kwargs=policy_kwargs,
+            seed=cfg.seed,
+            device=self.device,
+            verbose=0,
+            **cfg.sb3_kwargs(),
+        )  # seeds python, numpy, torch, envs
         # A logger without outputs: nothing is printed or written to a temp folder, and the
         # latest "train/*" values stay readable for the per-episode metrics.
         self.model.set_logger(Logger(folder=None, output_formats=[]))
@@ -142,14 +175,21 @@ class SB3Agent(Agent):
     def _vectorize(self, env: gym.Env) -> VecEnv:
         cfg = self.config
         if cfg.n_envs > 1 and env.spec is None:
-            raise ValueError(f"n_envs={cfg.n_envs} needs copies of the env, made from env.spec; "
-                             "this env has no spec (build it with gym.make) — or use n_envs=1")
+            raise ValueError(
+                f"n_envs={cfg.n_envs} needs copies of the env, made from env.spec; "
+                "this env has no spec (build it with gym.make) — or use n_envs=1"
+            )
         factories = [lambda: Monitor(env)]
         factories += [partial(_monitored_copy, env.spec)] * (cfg.n_envs - 1)
         vec_env: VecEnv = DummyVecEnv(factories)
         if cfg.normalize:
-            vec_env = VecNormalize(vec_env, norm_obs=True, norm_reward=cfg.norm_reward,
-                                   clip_obs=cfg.clip_obs, gamma=cfg.gamma)
+            vec_env = VecNormalize(
+                vec_env,
+                norm_obs=True,
+                norm_reward=cfg.norm_reward,
+                clip_obs=cfg.clip_obs,
+                gamma=cfg.gamma,
+            )
         return vec_env
 
     @property
@@ -172,12 +212,19 @@ class SB3Agent(Agent):
 
     def train_metrics(self) -> dict[str, float]:
         """The latest values SB3 recorded under `train/` (empty before the first update)."""
-        return {key[len("train/"):]: float(value)
-                for key, value in self.model.logger.name_to_value.items()
-                if key.startswith("train/") and key[len("train/"):] in self.METRICS}
+        return {
+            key[len("train/") :]: float(value)
+            for key, value in self.model.logger.name_to_value.items()
+            if key.startswith("train/") and key[len("train/") :] in self.METRICS
+        }
 
-    def learn(self, total_steps: int, callback: Callback | None = None,
-              log_dir: str | Path | None = None, progress: bool = False) -> SB3Agent:
+    def learn(
+        self,
+        total_steps: int,
+        callback: Callback | None = None,
+        log_dir: str | Path | None = None,
+        progress: bool = False,
+    ) -> SB3Agent:
         """Train until `total_steps` env steps in all; `callback(agent, event)` after each
         finished episode (False stops); `log_dir/train.csv` gets a row per episode."""
         check_total_steps(total_steps)
@@ -188,8 +235,9 @@ class SB3Agent(Agent):
         bar = Progress(total_steps, self.num_timesteps, progress, self.KIND)
         events = _EpisodeEvents(self, callback, logger, bar)
         try:
-            self.model.learn(remaining, callback=events, log_interval=None,
-                             reset_num_timesteps=False)
+            self.model.learn(
+                remaining, callback=events, log_interval=None, reset_num_timesteps=False
+            )
         finally:
             bar.close()
         if events.stopped:
@@ -205,15 +253,22 @@ class SB3Agent(Agent):
 
     def _state(self) -> tuple[dict[str, Any], dict[str, Any]]:
         """The checkpoint's tensors and JSON meta: policy, optimizers, statistics, counters."""
-        tensors: dict[str, Any] = {f"policy/{k}": v
-                                   for k, v in self.model.policy.state_dict().items()}
+        tensors: dict[str, Any] = {
+            f"policy/{k}": v for k, v in self.model.policy.state_dict().items()
+        }
         space = self.env.action_space
         meta: dict[str, Any] = {
-            "kind": self.KIND, "config": to_dict(self.config), "obs_dim": self.obs_dim,
-            "action_dim": self.action_dim, "action_low": space.low.tolist(),
-            "action_high": space.high.tolist(), "num_timesteps": self.num_timesteps,
-            "num_episodes": self.num_episodes, "num_updates": int(self.model._n_updates),
-            "optimizers": {}, "normalizer": None,
+            "kind": self.KIND,
+            "config": to_dict(self.config),
+            "obs_dim": self.obs_dim,
+            "action_dim": self.action_dim,
+            "action_low": space.low.tolist(),
+            "action_high": space.high.tolist(),
+            "num_timesteps": self.num_timesteps,
+            "num_episodes": self.num_episodes,
+            "num_updates": int(self.model._n_updates),
+            "optimizers": {},
+            "normalizer": None,
         }
         for name, optimizer in self._optimizers().items():
             opt_tensors, meta["optimizers"][name] = optimizer_state(name, optimizer)
@@ -230,21 +285,25 @@ class SB3Agent(Agent):
     @classmethod
     def load(cls, path: str | Path, env: gym.Env, **runtime: Any) -> SB3Agent:
         """Rebuild from `save()` bound to `env`; `runtime` may change device/threads only."""
-        tensors, meta = read_agent_checkpoint(path, cls.KIND, env, runtime, RUNTIME_KEYS,
-                                              META_KEYS)
+        tensors, meta = read_agent_checkpoint(path, cls.KIND, env, runtime, RUNTIME_KEYS, META_KEYS)
         space = env.action_space
-        if not (np.allclose(space.low, meta["action_low"])
-                and np.allclose(space.high, meta["action_high"])):
-            raise ValueError(f"{path} was trained with actions in "
-                             f"{_box(meta['action_low'], meta['action_high'])}; this env's are "
-                             f"in {_box(space.low, space.high)}")
+        if not (
+            np.allclose(space.low, meta["action_low"])
+            and np.allclose(space.high, meta["action_high"])
+        ):
+            raise ValueError(
+                f"{path} was trained with actions in "
+                f"{_box(meta['action_low'], meta['action_high'])}; this env's are "
+                f"in {_box(space.low, space.high)}"
+            )
         agent = cls(env, from_dict(cls.CONFIG, {**meta["config"], **runtime}))
         agent._restore(tensors, meta, path)
         return agent
 
-    def _restore(self, tensors: dict[str, torch.Tensor], meta: dict[str, Any],
-                 path: str | Path) -> None:
-        policy = {k[len("policy/"):]: v for k, v in tensors.items() if k.startswith("policy/")}
+    def _restore(
+        self, tensors: dict[str, torch.Tensor], meta: dict[str, Any], path: str | Path
+    ) -> None:
+        policy = {k[len("policy/") :]: v for k, v in tensors.items() if k.startswith("policy/")}
         try:
             self.model.policy.load_state_dict(policy)
             for name, optimizer in self._optimizers().items():
@@ -261,9 +320,11 @@ class SB3Agent(Agent):
 
     def __repr__(self) -> str:
         params = sum(p.numel() for p in self.model.policy.parameters())
-        return (f"{type(self).__name__}({params / 1e3:.1f}k params, n_envs={self.config.n_envs}, "
-                f"normalize={self.config.normalize}, device={self.device}, "
-                f"steps={self.num_timesteps})")
+        return (
+            f"{type(self).__name__}({params / 1e3:.1f}k params, n_envs={self.config.n_envs}, "
+            f"normalize={self.config.normalize}, device={self.device}, "
+            f"steps={self.num_timesteps})"
+        )
 
 
 class SB3PPO(SB3Agent):
@@ -272,8 +333,16 @@ class SB3PPO(SB3Agent):
     KIND = "sb3-ppo"
     CONFIG = SB3PPOConfig
     ALGORITHM = PPO
-    METRICS = ("loss", "policy_gradient_loss", "value_loss", "entropy_loss", "approx_kl",
-               "clip_fraction", "explained_variance", "std")
+    METRICS = (
+        "loss",
+        "policy_gradient_loss",
+        "value_loss",
+        "entropy_loss",
+        "approx_kl",
+        "clip_fraction",
+        "explained_variance",
+        "std",
+    )
 
     def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"optimizer": self.model.policy.optimizer}
@@ -290,8 +359,10 @@ class SB3SAC(SB3Agent):
 
     def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
         model = self.model
-        optimizers = {"actor_optimizer": model.actor.optimizer,
-                      "critic_optimizer": model.critic.optimizer}
+        optimizers = {
+            "actor_optimizer": model.actor.optimizer,
+            "critic_optimizer": model.critic.optimizer,
+        }
         if model.ent_coef_optimizer is not None:
             optimizers["ent_coef_optimizer"] = model.ent_coef_optimizer
         return optimizers
@@ -309,12 +380,16 @@ class SB3SAC(SB3Agent):
             filled = buffer.buffer_size if buffer.full else buffer.pos
             for name in BUFFER_FIELDS:
                 tensors[f"buffer/{name}"] = getattr(buffer, name)[:filled]
-            meta["buffer"] = {"pos": int(buffer.pos), "full": bool(buffer.full),
-                              "size": int(buffer.buffer_size)}
+            meta["buffer"] = {
+                "pos": int(buffer.pos),
+                "full": bool(buffer.full),
+                "size": int(buffer.buffer_size),
+            }
         return save_checkpoint(path, tensors, meta)
 
-    def _restore(self, tensors: dict[str, torch.Tensor], meta: dict[str, Any],
-                 path: str | Path) -> None:
+    def _restore(
+        self, tensors: dict[str, torch.Tensor], meta: dict[str, Any], path: str | Path
+    ) -> None:
         super()._restore(tensors, meta, path)
         model = self.model
         if model.log_ent_coef is not None:
@@ -328,9 +403,11 @@ class SB3SAC(SB3Agent):
             return
         buffer = model.replay_buffer
         if record["size"] != buffer.buffer_size:
-            raise CheckpointError(f"{path} holds a replay buffer of {record['size']} slots; "
-                                  f"this config makes {buffer.buffer_size}")
+            raise CheckpointError(
+                f"{path} holds a replay buffer of {record['size']} slots; "
+                f"this config makes {buffer.buffer_size}"
+            )
         for name in BUFFER_FIELDS:
             array = tensors[f"buffer/{name}"].numpy()
-            getattr(buffer, name)[:len(array)] = array
+            getattr(buffer, name)[: len(array)] = array
         buffer.pos, buffer.full = int(record["pos"]), bool(record["full"])

@@ -26,8 +26,14 @@ from hwm_envs import ENV_IDS
 
 Activation = Literal["tanh", "relu", "elu", "leaky_relu", "gelu", "silu"]
 # torch.nn class names, which rl-zoo's `policy_kwargs` strings spell as `nn.<Name>`.
-ACTIVATIONS: dict[str, str] = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU",
-                               "leaky_relu": "LeakyReLU", "gelu": "GELU", "silu": "SiLU"}
+ACTIVATIONS: dict[str, str] = {
+    "tanh": "Tanh",
+    "relu": "ReLU",
+    "elu": "ELU",
+    "leaky_relu": "LeakyReLU",
+    "gelu": "GELU",
+    "silu": "SiLU",
+}
 TASKS: tuple[str, ...] = tuple(task for task, _ in ENV_IDS.values())
 ALGOS: tuple[str, ...] = ("ppo", "sac")
 
@@ -91,26 +97,44 @@ class SB3PPOConfig:
     seed: int = 0
 
     SB3_KEYS: ClassVar[tuple[str, ...]] = (
-        "learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda",
-        "clip_range", "clip_range_vf", "normalize_advantage", "ent_coef", "vf_coef",
-        "max_grad_norm", "use_sde", "sde_sample_freq", "target_kl")
+        "learning_rate",
+        "n_steps",
+        "batch_size",
+        "n_epochs",
+        "gamma",
+        "gae_lambda",
+        "clip_range",
+        "clip_range_vf",
+        "normalize_advantage",
+        "ent_coef",
+        "vf_coef",
+        "max_grad_norm",
+        "use_sde",
+        "sde_sample_freq",
+        "target_kl",
+    )
 
     def __post_init__(self) -> None:
         _check_common(self)
-        _positive(self, "n_steps", "n_epochs", "clip_range", "clip_range_vf", "max_grad_norm",
-                  "target_kl")
+        _positive(
+            self, "n_steps", "n_epochs", "clip_range", "clip_range_vf", "max_grad_norm", "target_kl"
+        )
         if not 0.0 <= self.gae_lambda <= 1.0:
             raise ValueError(f"gae_lambda must be in [0, 1], got {self.gae_lambda}")
         if self.ent_coef < 0 or self.vf_coef < 0:
-            raise ValueError(f"ent_coef and vf_coef must be >= 0, got {self.ent_coef}, "
-                             f"{self.vf_coef}")
+            raise ValueError(
+                f"ent_coef and vf_coef must be >= 0, got {self.ent_coef}, {self.vf_coef}"
+            )
         rollout = self.n_steps * self.n_envs
         if rollout < 2:
-            raise ValueError("n_steps * n_envs must be >= 2 (advantages are normalized per "
-                             "minibatch)")
+            raise ValueError(
+                "n_steps * n_envs must be >= 2 (advantages are normalized per minibatch)"
+            )
         if self.batch_size > rollout:
-            raise ValueError(f"batch_size {self.batch_size} exceeds the rollout of n_steps * "
-                             f"n_envs = {rollout} steps; lower it or collect more")
+            raise ValueError(
+                f"batch_size {self.batch_size} exceeds the rollout of n_steps * "
+                f"n_envs = {rollout} steps; lower it or collect more"
+            )
 
     def sb3_kwargs(self) -> dict[str, Any]:
         return {key: getattr(self, key) for key in self.SB3_KEYS}
@@ -118,10 +142,15 @@ class SB3PPOConfig:
     def policy_kwargs(self) -> dict[str, Any]:
         """`policy_kwargs` with the activation as its name (`ACTIVATIONS` maps it to torch)."""
         pi = list(self.net_arch)
-        arch: Any = pi if self.critic_net_arch is None else {
-            "pi": pi, "vf": list(self.critic_net_arch)}
-        return {"net_arch": arch, "activation_fn": self.activation,
-                "log_std_init": self.log_std_init, "ortho_init": self.ortho_init}
+        arch: Any = (
+            pi if self.critic_net_arch is None else {"pi": pi, "vf": list(self.critic_net_arch)}
+        )
+        return {
+            "net_arch": arch,
+            "activation_fn": self.activation,
+            "log_std_init": self.log_std_init,
+            "ortho_init": self.ortho_init,
+        }
 
 
 @dataclass(frozen=True)
@@ -160,9 +189,21 @@ class SB3SACConfig:
     seed: int = 0
 
     SB3_KEYS: ClassVar[tuple[str, ...]] = (
-        "learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma",
-        "train_freq", "gradient_steps", "ent_coef", "target_update_interval", "target_entropy",
-        "use_sde", "sde_sample_freq", "use_sde_at_warmup")
+        "learning_rate",
+        "buffer_size",
+        "learning_starts",
+        "batch_size",
+        "tau",
+        "gamma",
+        "train_freq",
+        "gradient_steps",
+        "ent_coef",
+        "target_update_interval",
+        "target_entropy",
+        "use_sde",
+        "sde_sample_freq",
+        "use_sde_at_warmup",
+    )
 
     def __post_init__(self) -> None:
         _check_common(self)
@@ -170,8 +211,10 @@ class SB3SACConfig:
         if self.learning_starts < 0:
             raise ValueError(f"learning_starts must be >= 0, got {self.learning_starts}")
         if self.gradient_steps == 0 or self.gradient_steps < -1:
-            raise ValueError(f"gradient_steps must be >= 1 (or -1: as many as env steps), "
-                             f"got {self.gradient_steps}")
+            raise ValueError(
+                f"gradient_steps must be >= 1 (or -1: as many as env steps), "
+                f"got {self.gradient_steps}"
+            )
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
         if self.buffer_size < self.n_envs:
@@ -179,13 +222,16 @@ class SB3SACConfig:
         if isinstance(self.ent_coef, str):
             head, _, init = self.ent_coef.partition("_")
             if head != "auto" or (init and not _is_positive_number(init)):
-                raise ValueError(f"ent_coef must be a positive number, 'auto' or "
-                                 f"'auto_<initial value>', got {self.ent_coef!r}")
+                raise ValueError(
+                    f"ent_coef must be a positive number, 'auto' or "
+                    f"'auto_<initial value>', got {self.ent_coef!r}"
+                )
         elif self.ent_coef <= 0:
             raise ValueError(f"ent_coef must be > 0, got {self.ent_coef}")
         if isinstance(self.target_entropy, str) and self.target_entropy != "auto":
-            raise ValueError(f"target_entropy must be a number or 'auto', got "
-                             f"{self.target_entropy!r}")
+            raise ValueError(
+                f"target_entropy must be a number or 'auto', got {self.target_entropy!r}"
+            )
 
     def sb3_kwargs(self) -> dict[str, Any]:
         return {key: getattr(self, key) for key in self.SB3_KEYS}
@@ -193,10 +239,15 @@ class SB3SACConfig:
     def policy_kwargs(self) -> dict[str, Any]:
         """`policy_kwargs` with the activation as its name (`ACTIVATIONS` maps it to torch)."""
         pi = list(self.net_arch)
-        arch: Any = pi if self.critic_net_arch is None else {
-            "pi": pi, "qf": list(self.critic_net_arch)}
-        return {"net_arch": arch, "activation_fn": self.activation,
-                "log_std_init": self.log_std_init, "n_critics": self.n_critics}
+        arch: Any = (
+            pi if self.critic_net_arch is None else {"pi": pi, "qf": list(self.critic_net_arch)}
+        )
+        return {
+            "net_arch": arch,
+            "activation_fn": self.activation,
+            "log_std_init": self.log_std_init,
+            "n_critics": self.n_critics,
+        }
 
 
 def _is_positive_number(text: str) -> bool:
@@ -207,7 +258,9 @@ def _is_positive_number(text: str) -> bool:
 
 
 CONFIGS: dict[str, type[SB3PPOConfig] | type[SB3SACConfig]] = {
-    "ppo": SB3PPOConfig, "sac": SB3SACConfig}
+    "ppo": SB3PPOConfig,
+    "sac": SB3SACConfig,
+}
 
 
 def configs_root() -> Path:
@@ -230,8 +283,9 @@ def task_of(task_or_env_id: str) -> str:
     if task_or_env_id in ENV_IDS:
         return ENV_IDS[task_or_env_id][0]
     if task_or_env_id not in TASKS:
-        raise ValueError(f"unknown task {task_or_env_id!r}: use one of {TASKS} or an env id "
-                         f"{sorted(ENV_IDS)}")
+        raise ValueError(
+            f"unknown task {task_or_env_id!r}: use one of {TASKS} or an env id {sorted(ENV_IDS)}"
+        )
     return task_or_env_id
 
 
@@ -246,4 +300,3 @@ def sb3_config_for(
     merged = for_task(task_sections(path, load_yaml(path), TASKS), task)
     merged.update(overrides if isinstance(overrides, Mapping) else parse_overrides(overrides))
     return from_dict(cls, merged, where=f"{path} [{task}]")
-

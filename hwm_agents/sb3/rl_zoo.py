@@ -43,18 +43,21 @@ def _python_literal(value: Any) -> str:
     return repr(value)
 
 
-def rl_zoo_entry(config: SB3PPOConfig | SB3SACConfig, n_timesteps: int | float
-                 ) -> dict[str, Any]:
+def rl_zoo_entry(config: SB3PPOConfig | SB3SACConfig, n_timesteps: int | float) -> dict[str, Any]:
     """The rl-zoo entry that trains `config` for `n_timesteps` (None-valued keys are left out:
     rl-zoo would refuse them, and SB3's default is None)."""
     if not isinstance(config, (SB3PPOConfig, SB3SACConfig)):
         raise TypeError(f"expected an SB3PPOConfig or SB3SACConfig, got {type(config).__name__}")
-    entry: dict[str, Any] = {"n_timesteps": n_timesteps, "policy": POLICY,
-                             "n_envs": config.n_envs}
+    entry: dict[str, Any] = {"n_timesteps": n_timesteps, "policy": POLICY, "n_envs": config.n_envs}
     if config.normalize:
         default = config.norm_reward and config.clip_obs == 10.0
-        entry["normalize"] = True if default else _python_literal(
-            {"norm_obs": True, "norm_reward": config.norm_reward, "clip_obs": config.clip_obs})
+        entry["normalize"] = (
+            True
+            if default
+            else _python_literal(
+                {"norm_obs": True, "norm_reward": config.norm_reward, "clip_obs": config.clip_obs}
+            )
+        )
     else:
         entry["normalize"] = False
     entry.update({k: v for k, v in config.sb3_kwargs().items() if v is not None})
@@ -65,8 +68,19 @@ def rl_zoo_entry(config: SB3PPOConfig | SB3SACConfig, n_timesteps: int | float
     return entry
 
 
-_ALLOWED_NODES = (ast.Expression, ast.Call, ast.keyword, ast.List, ast.Tuple, ast.Constant,
-                  ast.Name, ast.Attribute, ast.UnaryOp, ast.USub, ast.Load)
+_ALLOWED_NODES = (
+    ast.Expression,
+    ast.Call,
+    ast.keyword,
+    ast.List,
+    ast.Tuple,
+    ast.Constant,
+    ast.Name,
+    ast.Attribute,
+    ast.UnaryOp,
+    ast.USub,
+    ast.Load,
+)
 
 
 def parse_python_kwargs(text: str) -> dict[str, Any]:
@@ -82,16 +96,21 @@ def parse_python_kwargs(text: str) -> dict[str, Any]:
     for node in ast.walk(tree):
         if not isinstance(node, _ALLOWED_NODES):
             raise ValueError(f"{text!r}: {type(node).__name__} is not allowed in kwargs strings")
-        if isinstance(node, ast.Call) and not (isinstance(node.func, ast.Name)
-                                               and node.func.id == "dict" and not node.args):
+        if isinstance(node, ast.Call) and not (
+            isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args
+        ):
             raise ValueError(f"{text!r}: only dict(key=value, ...) calls are allowed")
         if isinstance(node, ast.Name) and node.id not in ("dict", "nn"):
             raise ValueError(f"{text!r}: unknown name {node.id!r}")
         if isinstance(node, ast.Attribute) and not (
-                isinstance(node.value, ast.Name) and node.value.id == "nn"
-                and node.attr in allowed_activations):
-            raise ValueError(f"{text!r}: only nn.<activation> attributes are allowed "
-                             f"({sorted(allowed_activations)})")
+            isinstance(node.value, ast.Name)
+            and node.value.id == "nn"
+            and node.attr in allowed_activations
+        ):
+            raise ValueError(
+                f"{text!r}: only nn.<activation> attributes are allowed "
+                f"({sorted(allowed_activations)})"
+            )
     if not isinstance(tree.body, ast.Call):
         raise ValueError(f"{text!r} must be a dict(...) expression")
     namespace = {"dict": dict, "nn": nn}

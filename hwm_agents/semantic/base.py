@@ -108,8 +108,12 @@ def check_plan_inputs(
 ) -> tuple[str, tuple[ExpertCard, ...], tuple[str, ...], tuple[str, ...]]:
     """What every `Planner.plan` validates first: the instruction, cards, target and predicate
     names (a mapping such as `env.targets()` gives its keys)."""
-    return (check_instruction(instruction), tuple(check_cards(cards)),
-            check_names(targets, "targets"), check_names(predicates, "predicates"))
+    return (
+        check_instruction(instruction),
+        tuple(check_cards(cards)),
+        check_names(targets, "targets"),
+        check_names(predicates, "predicates"),
+    )
 
 
 BACKENDS = ("embedding", "http", "uniform")

@@ -187,8 +187,9 @@ class EmbeddingPlanner:
         image: Any = None,
     ) -> Plan:
         """Plan `instruction` over `cards`; steps bind only `targets`, wait only on `predicates`."""
-        text, cards, targets, predicates = check_plan_inputs(instruction, cards, targets,
-                                                             predicates)
+        text, cards, targets, predicates = check_plan_inputs(
+            instruction, cards, targets, predicates
+        )
         names = [card.name for card in cards]
 
         clauses = split_clauses(text)

@@ -173,8 +173,9 @@ class HTTPChatPlanner:
         image: Any = None,
     ) -> Plan:
         """Ask the endpoint; on any failure return the fallback's plan, saying why."""
-        text, cards, targets, predicates = check_plan_inputs(instruction, cards, targets,
-                                                             predicates)
+        text, cards, targets, predicates = check_plan_inputs(
+            instruction, cards, targets, predicates
+        )
         image_url = _image_data_url(image) if image is not None and self.vision else None
         messages = self.messages(text, cards, targets, predicates, image_url)
         start = time.perf_counter()

@@ -32,8 +32,9 @@ class UniformPlanner:
         *,
         image: Any = None,
     ) -> Plan:
-        text, cards, targets, predicates = check_plan_inputs(instruction, cards, targets,
-                                                             predicates)
+        text, cards, targets, predicates = check_plan_inputs(
+            instruction, cards, targets, predicates
+        )
         weights = uniform_weights([card.name for card in cards])
         plan = Plan(
             text,

@@ -57,18 +57,31 @@ class TDMPC2(ReplayAgent):
 
     KIND = KIND
     CONFIG: type[TDMPC2Config] = TDMPC2Config
-    METRICS = ("loss", "pi_loss", "grad_norm", "consistency", "reward", "value", "termination",
-               "pi_log_prob", "q_scale")
+    METRICS = (
+        "loss",
+        "pi_loss",
+        "grad_norm",
+        "consistency",
+        "reward",
+        "value",
+        "termination",
+        "pi_log_prob",
+        "q_scale",
+    )
 
-    def __init__(self, env: gym.Env, config: TDMPC2Config | None = None, *,
-                 extras: dict[str, int] | None = None, **overrides: Any) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        config: TDMPC2Config | None = None,
+        *,
+        extras: dict[str, int] | None = None,
+        **overrides: Any,
+    ) -> None:
         obs_dim, action_dim = check_box_env(env)
         base = config if config is not None else self.CONFIG()
         if not isinstance(base, self.CONFIG):
-            raise TypeError(f"config must be a {self.CONFIG.__name__}, got "
-                            f"{type(base).__name__}")
-        self.config = from_dict(self.CONFIG, {**to_dict(base), **overrides}) if overrides \
-            else base
+            raise TypeError(f"config must be a {self.CONFIG.__name__}, got {type(base).__name__}")
+        self.config = from_dict(self.CONFIG, {**to_dict(base), **overrides}) if overrides else base
         self.env = env
         self.obs_dim, self.action_dim = obs_dim, action_dim
         self.cfg = cfg = self.config.resolved(action_dim, episode_length_of(env))
@@ -85,19 +98,26 @@ class TDMPC2(ReplayAgent):
         self._generator = self.plan_generator
         self.model = WorldModel(cfg, obs_dim, action_dim).to(self.device).eval()
         m = self.model
-        self.optim = torch.optim.Adam([
-            {"params": list(m.encoder.parameters()), "lr": cfg.lr * cfg.enc_lr_scale},
-            {"params": [*m.dynamics.parameters(), *m.reward.parameters(),
+        self.optim = torch.optim.Adam(
+            [
+                {"params": list(m.encoder.parameters()), "lr": cfg.lr * cfg.enc_lr_scale},
+                {
+                    "params": [
+                        *m.dynamics.parameters(),
+                        *m.reward.parameters(),
                         *(m.termination.parameters() if m.termination is not None else ()),
-                        *m.Qs.parameters()]},
-        ], lr=cfg.lr)
+                        *m.Qs.parameters(),
+                    ]
+                },
+            ],
+            lr=cfg.lr,
+        )
         self.pi_optim = torch.optim.Adam(m.pi.parameters(), lr=cfg.lr, eps=1e-5)
         self.scale = RunningScale(cfg.tau, self.device)
         self.two_hot = TwoHot(cfg.num_bins, cfg.vmin, cfg.vmax, self.device)
         self.rescaler = ActionRescaler(env.action_space)
         self.buffer = EpisodeReplayBuffer(cfg.buffer_size, obs_dim, action_dim, extras)
-        self.rho = cfg.rho ** torch.arange(cfg.horizon + 1, device=self.device,
-                                           dtype=torch.float32)
+        self.rho = cfg.rho ** torch.arange(cfg.horizon + 1, device=self.device, dtype=torch.float32)
         self.seed = cfg.seed
         self._init_loop()
         self._prev_mean: torch.Tensor | None = None
@@ -122,23 +142,25 @@ class TDMPC2(ReplayAgent):
         """Two random Q members, as the official code draws for every `min`/`avg` call."""
         if self.cfg.num_q == 2:
             return torch.arange(2, device=self.device)
-        return torch.randperm(self.cfg.num_q, device=self.device,
-                              generator=self._generator)[:2]
+        return torch.randperm(self.cfg.num_q, device=self.device, generator=self._generator)[:2]
 
-    def _q(self, z: torch.Tensor, a: torch.Tensor, members: torch.Tensor, **kw: bool
-           ) -> torch.Tensor:
+    def _q(
+        self, z: torch.Tensor, a: torch.Tensor, members: torch.Tensor, **kw: bool
+    ) -> torch.Tensor:
         """Decoded Q-values (k, ...) of `members` at (z, a), any leading shape."""
         lead = z.shape[:-1]
-        logits = self.model.q_logits(z.reshape(-1, z.shape[-1]), a.reshape(-1, a.shape[-1]),
-                                     members, **kw)
+        logits = self.model.q_logits(
+            z.reshape(-1, z.shape[-1]), a.reshape(-1, a.shape[-1]), members, **kw
+        )
         return self.two_hot.decode(logits).view(len(members), *lead)
 
     # --- planning -------------------------------------------------------------------------------
     def reset(self) -> None:
         self._prev_mean = None
 
-    def _estimate_value(self, z: torch.Tensor, actions: torch.Tensor, pi_noise: torch.Tensor,
-                        members: torch.Tensor) -> torch.Tensor:
+    def _estimate_value(
+        self, z: torch.Tensor, actions: torch.Tensor, pi_noise: torch.Tensor, members: torch.Tensor
+    ) -> torch.Tensor:
         """V = Σ_t γ^t R(z_t, a_t) + γ^H avg2 Q(z_H, π(z_H)), masked after a predicted end."""
         cfg, m = self.cfg, self.model
         value = torch.zeros(z.shape[0], device=z.device)
@@ -186,8 +208,9 @@ class TDMPC2(ReplayAgent):
             if guide is not None:  # (H, k, A) sequences kept through every iteration, like π's
                 fixed = n_pi + guide.shape[1]
                 if fixed >= n:
-                    raise ValueError(f"{fixed} fixed candidates leave no room among "
-                                     f"num_samples={n}")
+                    raise ValueError(
+                        f"{fixed} fixed candidates leave no room among num_samples={n}"
+                    )
                 actions[:, n_pi:fixed] = guide
             z = z.expand(n, -1)
             mean = torch.zeros(horizon, self.action_dim, device=self.device)
@@ -248,9 +271,14 @@ class TDMPC2(ReplayAgent):
         return self.rescaler.to_env(self.act_normalized(obs, deterministic))
 
     # --- learning -------------------------------------------------------------------------------
-    def _world_model_loss(self, obs: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
-                          terminated: torch.Tensor, members: torch.Tensor
-                          ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+    def _world_model_loss(
+        self,
+        obs: torch.Tensor,
+        action: torch.Tensor,
+        reward: torch.Tensor,
+        terminated: torch.Tensor,
+        members: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """The total model loss (20 cons + 0.1 rew + 0.1 val + 1 term), the rollout latents,
         and the terms. Inputs are time-major: obs (H+1, B, ·), the rest (H, B, ·)."""
         cfg, m = self.cfg, self.model
@@ -276,22 +304,27 @@ class TDMPC2(ReplayAgent):
         value_ce = soft_ce(q_logits, self.two_hot.encode(td_target).unsqueeze(0))
         value_loss = (value_ce.mean(2) * rho).sum(1).mean() / horizon
         terms = {"consistency": consistency, "reward": reward_loss, "value": value_loss}
-        total = (cfg.consistency_coef * consistency + cfg.reward_coef * reward_loss
-                 + cfg.value_coef * value_loss)
+        total = (
+            cfg.consistency_coef * consistency
+            + cfg.reward_coef * reward_loss
+            + cfg.value_coef * value_loss
+        )
         if m.termination is not None:
             logits = m.termination_logit(zs_all[1:]).float()
             terms["termination"] = F.binary_cross_entropy_with_logits(logits, terminated)
             total = total + cfg.termination_coef * terms["termination"]
         return total, zs_all, terms
 
-    def _pi_loss(self, zs: torch.Tensor, members: torch.Tensor
-                 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def _pi_loss(
+        self, zs: torch.Tensor, members: torch.Tensor
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """L_π = mean_t ρ^t mean_b(α log π − Q/S), Q the mean of two parameter-detached members."""
         loss, terms, _ = self._pi_objective(zs, members)
         return loss, terms
 
-    def _pi_objective(self, zs: torch.Tensor, members: torch.Tensor
-                      ) -> tuple[torch.Tensor, dict[str, torch.Tensor], torch.Tensor]:
+    def _pi_objective(
+        self, zs: torch.Tensor, members: torch.Tensor
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor], torch.Tensor]:
         """`_pi_loss`'s loss and terms, and π's mean action tanh(μ) at zs (for subclasses that
         add terms on it without a second forward pass)."""
         a, mean, log_prob = self.model.policy(zs)
@@ -304,6 +337,7 @@ class TDMPC2(ReplayAgent):
     def _tensor_batch(self, batch: Any) -> tuple[torch.Tensor, ...]:
         def t(x: np.ndarray) -> torch.Tensor:
             return torch.from_numpy(x).to(self.device, non_blocking=True)
+
         return t(batch.obs), t(batch.actions), t(batch.rewards), t(batch.terminated)
 
     def update(self) -> dict[str, float]:
@@ -317,11 +351,13 @@ class TDMPC2(ReplayAgent):
         self.optim.zero_grad(set_to_none=True)
         total.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(
-            [p for g in self.optim.param_groups for p in g["params"]], cfg.grad_clip_norm)
+            [p for g in self.optim.param_groups for p in g["params"]], cfg.grad_clip_norm
+        )
         self.optim.step()
         with self._autocast():
-            pi_loss, pi_terms = self._policy_loss(zs.detach(), self._pair(),
-                                                  *self._policy_loss_inputs(batch))
+            pi_loss, pi_terms = self._policy_loss(
+                zs.detach(), self._pair(), *self._policy_loss_inputs(batch)
+            )
         self.pi_optim.zero_grad(set_to_none=True)
         pi_loss.backward()
         torch.nn.utils.clip_grad_norm_(m.pi.parameters(), cfg.grad_clip_norm)
@@ -330,9 +366,13 @@ class TDMPC2(ReplayAgent):
         extra = self._after_update(batch, zs.detach())
         m.eval()
         self.num_updates += 1
-        return {"loss": float(total.detach()), "pi_loss": float(pi_loss.detach()),
-                "grad_norm": float(grad_norm),
-                **{k: float(v.detach()) for k, v in {**terms, **pi_terms}.items()}, **extra}
+        return {
+            "loss": float(total.detach()),
+            "pi_loss": float(pi_loss.detach()),
+            "grad_norm": float(grad_norm),
+            **{k: float(v.detach()) for k, v in {**terms, **pi_terms}.items()},
+            **extra,
+        }
 
     def _policy_loss_inputs(self, batch: Any) -> tuple[torch.Tensor, ...]:
         """Extra arguments of `_pi_loss` taken from the batch (hook; none here)."""
@@ -376,8 +416,11 @@ class TDMPC2(ReplayAgent):
         tensors["plan_rng"] = self.plan_generator.get_state()
         common, meta = self._replay_state(include_buffer)
         tensors.update(common)
-        meta.update(optim=opt_meta, pi_optim=pi_meta,
-                    extras={k: v.shape[1] for k, v in self.buffer.extras.items()})
+        meta.update(
+            optim=opt_meta,
+            pi_optim=pi_meta,
+            extras={k: v.shape[1] for k, v in self.buffer.extras.items()},
+        )
         return tensors, meta
 
     @classmethod
@@ -386,12 +429,12 @@ class TDMPC2(ReplayAgent):
         return cls._load(path, env, runtime, extras=None)
 
     @classmethod
-    def _load(cls, path: str | Path, env: gym.Env, runtime: dict[str, Any], **init: Any
-              ) -> Any:
+    def _load(cls, path: str | Path, env: gym.Env, runtime: dict[str, Any], **init: Any) -> Any:
         """Read, check and rebuild: `init` goes to the constructor (extras=None takes the
         checkpoint's)."""
-        tensors, meta = read_agent_checkpoint(path, cls.KIND, env, runtime, RUNTIME_KEYS,
-                                              ("config", "optim", "pi_optim"))
+        tensors, meta = read_agent_checkpoint(
+            path, cls.KIND, env, runtime, RUNTIME_KEYS, ("config", "optim", "pi_optim")
+        )
         config = from_dict(cls.CONFIG, {**cls._saved_config(meta), **runtime})
         if "extras" in init and init["extras"] is None:
             init["extras"] = meta.get("extras") or None
@@ -406,8 +449,9 @@ class TDMPC2(ReplayAgent):
 
     def _restore(self, tensors: dict[str, torch.Tensor], meta: dict[str, Any]) -> None:
         device = self.device
-        self.model.load_state_dict({k[len("model/"):]: v for k, v in tensors.items()
-                                    if k.startswith("model/")})
+        self.model.load_state_dict(
+            {k[len("model/") :]: v for k, v in tensors.items() if k.startswith("model/")}
+        )
         for i, p in enumerate(self.model.target_params):
             p.copy_(tensors[f"target/{i}"])
         load_optimizer_state("optim", self.optim, tensors, meta["optim"])
@@ -418,7 +462,8 @@ class TDMPC2(ReplayAgent):
 
     def __repr__(self) -> str:
         params = sum(p.numel() for p in self.model.parameters())
-        return (f"TDMPC2({self.cfg.model_size}: {params / 1e6:.2f}M params, mpc={self.cfg.mpc}, "
-                f"samples={self.cfg.num_samples}, iterations={self.cfg.iterations}, "
-                f"device={self.device}, steps={self.num_timesteps})")
-
+        return (
+            f"TDMPC2({self.cfg.model_size}: {params / 1e6:.2f}M params, mpc={self.cfg.mpc}, "
+            f"samples={self.cfg.num_samples}, iterations={self.cfg.iterations}, "
+            f"device={self.device}, steps={self.num_timesteps})"
+        )

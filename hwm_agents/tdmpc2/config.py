@@ -88,16 +88,26 @@ class TDMPC2Config:
         for key in positive:
             if getattr(self, key) < 1:
                 raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
-        for key in ("enc_dim", "mlp_dim", "latent_dim", "num_enc_layers", "num_q", "iterations",
-                    "num_samples", "num_elites", "threads"):
+        for key in (
+            "enc_dim",
+            "mlp_dim",
+            "latent_dim",
+            "num_enc_layers",
+            "num_q",
+            "iterations",
+            "num_samples",
+            "num_elites",
+            "threads",
+        ):
             value = getattr(self, key)
             if value is not None and value < 1:
                 raise ValueError(f"{key} must be >= 1, got {value}")
         if self.num_q is not None and self.num_q < 2:
             raise ValueError("num_q must be >= 2 (targets and the policy use two members)")
         if self.latent_dim is not None and self.latent_dim % self.simnorm_dim:
-            raise ValueError(f"latent_dim {self.latent_dim} must be a multiple of "
-                             f"simnorm_dim {self.simnorm_dim}")
+            raise ValueError(
+                f"latent_dim {self.latent_dim} must be a multiple of simnorm_dim {self.simnorm_dim}"
+            )
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
         if self.discount is not None and not 0.0 < self.discount < 1.0:
@@ -110,24 +120,33 @@ class TDMPC2Config:
         if iterations is None:
             iterations = 6 + 2 * (action_dim >= 20)
         horizon_steps = episode_length / 5
-        discount = self.discount if self.discount is not None else min(
-            max((horizon_steps - 1) / horizon_steps, self.discount_min), self.discount_max)
-        seed_steps = self.seed_steps if self.seed_steps is not None else max(
-            1000, 5 * episode_length)
+        discount = (
+            self.discount
+            if self.discount is not None
+            else min(max((horizon_steps - 1) / horizon_steps, self.discount_min), self.discount_max)
+        )
+        seed_steps = (
+            self.seed_steps if self.seed_steps is not None else max(1000, 5 * episode_length)
+        )
         cfg = replace(
             self,
-            enc_dim=self.enc_dim or enc, mlp_dim=self.mlp_dim or mlp,
-            latent_dim=self.latent_dim or latent, num_enc_layers=self.num_enc_layers or layers,
-            num_q=self.num_q or num_q, iterations=self.iterations or iterations,
-            num_samples=self.num_samples or samples, num_elites=self.num_elites or elites,
+            enc_dim=self.enc_dim or enc,
+            mlp_dim=self.mlp_dim or mlp,
+            latent_dim=self.latent_dim or latent,
+            num_enc_layers=self.num_enc_layers or layers,
+            num_q=self.num_q or num_q,
+            iterations=self.iterations or iterations,
+            num_samples=self.num_samples or samples,
+            num_elites=self.num_elites or elites,
             num_pi_trajs=pi_trajs if self.num_pi_trajs is None else self.num_pi_trajs,
-            discount=discount, seed_steps=seed_steps,
-            pretrain_updates=seed_steps if self.pretrain_updates is None
-            else self.pretrain_updates,
+            discount=discount,
+            seed_steps=seed_steps,
+            pretrain_updates=seed_steps if self.pretrain_updates is None else self.pretrain_updates,
         )
         if cfg.num_elites > cfg.num_samples:
             raise ValueError(f"num_elites {cfg.num_elites} exceeds num_samples {cfg.num_samples}")
         if cfg.num_pi_trajs >= cfg.num_samples:
-            raise ValueError(f"num_pi_trajs {cfg.num_pi_trajs} must be below num_samples "
-                             f"{cfg.num_samples}")
+            raise ValueError(
+                f"num_pi_trajs {cfg.num_pi_trajs} must be below num_samples {cfg.num_samples}"
+            )
         return cfg

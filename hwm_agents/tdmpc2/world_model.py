@@ -85,31 +85,41 @@ class NormedLinear(nn.Sequential):
         super().__init__(*layers)
 
 
-def mlp(in_dim: int, hidden: list[int], out_dim: int, last_act: nn.Module | None = None,
-        dropout: float = 0.0) -> nn.Sequential:
+def mlp(
+    in_dim: int,
+    hidden: list[int],
+    out_dim: int,
+    last_act: nn.Module | None = None,
+    dropout: float = 0.0,
+) -> nn.Sequential:
     """Hidden NormedLinear(Mish) layers; dropout only in the first; plain or normed last layer."""
     dims = [in_dim, *hidden]
-    layers: list[nn.Module] = [NormedLinear(dims[i], dims[i + 1], Mish(), dropout * (i == 0))
-                               for i in range(len(hidden))]
-    layers.append(NormedLinear(dims[-1], out_dim, last_act) if last_act is not None
-                  else nn.Linear(dims[-1], out_dim))
+    layers: list[nn.Module] = [
+        NormedLinear(dims[i], dims[i + 1], Mish(), dropout * (i == 0)) for i in range(len(hidden))
+    ]
+    layers.append(
+        NormedLinear(dims[-1], out_dim, last_act)
+        if last_act is not None
+        else nn.Linear(dims[-1], out_dim)
+    )
     return nn.Sequential(*layers)
 
 
 class QEnsemble(nn.Module):
     """`num_q` Q-functions [z, a] → H (Dropout → LN → Mish) → H (LN → Mish) → bins, stacked."""
 
-    def __init__(self, num_q: int, in_dim: int, hidden: int, out_dim: int,
-                 dropout: float) -> None:
+    def __init__(self, num_q: int, in_dim: int, hidden: int, out_dim: int, dropout: float) -> None:
         super().__init__()
         self.num_q, self.dropout = num_q, dropout
         dims = [(in_dim, hidden), (hidden, hidden), (hidden, out_dim)]
         self.weights = nn.ParameterList(nn.Parameter(torch.empty(num_q, i, o)) for i, o in dims)
         self.biases = nn.ParameterList(nn.Parameter(torch.zeros(num_q, 1, o)) for _, o in dims)
-        self.ln_weights = nn.ParameterList(nn.Parameter(torch.ones(num_q, 1, hidden))
-                                           for _ in range(2))
-        self.ln_biases = nn.ParameterList(nn.Parameter(torch.zeros(num_q, 1, hidden))
-                                          for _ in range(2))
+        self.ln_weights = nn.ParameterList(
+            nn.Parameter(torch.ones(num_q, 1, hidden)) for _ in range(2)
+        )
+        self.ln_biases = nn.ParameterList(
+            nn.Parameter(torch.zeros(num_q, 1, hidden)) for _ in range(2)
+        )
         for w in self.weights:
             nn.init.trunc_normal_(w, std=0.02)
         nn.init.zeros_(self.weights[-1])  # initial Q is exactly 0 (symmetric bins)
@@ -117,8 +127,13 @@ class QEnsemble(nn.Module):
     def params(self) -> list[torch.Tensor]:
         return [*self.weights, *self.biases, *self.ln_weights, *self.ln_biases]
 
-    def forward(self, x: torch.Tensor, members: torch.Tensor | None = None,
-                params: list[torch.Tensor] | None = None, dropout: bool = True) -> torch.Tensor:
+    def forward(
+        self,
+        x: torch.Tensor,
+        members: torch.Tensor | None = None,
+        params: list[torch.Tensor] | None = None,
+        dropout: bool = True,
+    ) -> torch.Tensor:
         """x (N, in) → logits (k, N, bins) for `members` (indices; default all).
 
         `params` replaces the module's own tensors (target or detached copies, same order as
@@ -126,7 +141,7 @@ class QEnsemble(nn.Module):
         """
         p = params if params is not None else self.params()
         n = len(self.weights)
-        ws, bs, lnw, lnb = p[:n], p[n:2 * n], p[2 * n:2 * n + 2], p[2 * n + 2:]
+        ws, bs, lnw, lnb = p[:n], p[n : 2 * n], p[2 * n : 2 * n + 2], p[2 * n + 2 :]
         if members is not None:
             ws, bs = [w[members] for w in ws], [b[members] for b in bs]
             lnw, lnb = [w[members] for w in lnw], [b[members] for b in lnb]
@@ -153,8 +168,7 @@ class WorldModel(nn.Module):
         latent, hidden = cfg.latent_dim, cfg.mlp_dim
         enc_hidden = [cfg.enc_dim] * (cfg.num_enc_layers - 1)
         self.encoder = mlp(obs_dim, enc_hidden, latent, SimNorm(cfg.simnorm_dim))
-        self.dynamics = mlp(latent + action_dim, [hidden, hidden], latent,
-                            SimNorm(cfg.simnorm_dim))
+        self.dynamics = mlp(latent + action_dim, [hidden, hidden], latent, SimNorm(cfg.simnorm_dim))
         self.reward = mlp(latent + action_dim, [hidden, hidden], cfg.num_bins)
         self.termination = mlp(latent, [hidden, hidden], 1) if cfg.episodic else None
         self.pi = mlp(latent, [hidden, hidden], 2 * action_dim)
@@ -177,8 +191,9 @@ class WorldModel(nn.Module):
     def termination_logit(self, z: torch.Tensor) -> torch.Tensor:
         return self.termination(z).squeeze(-1)
 
-    def policy(self, z: torch.Tensor, noise: torch.Tensor | None = None
-               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def policy(
+        self, z: torch.Tensor, noise: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Gaussian-tanh prior: (sampled action, mean action tanh(μ), log π of the sample).
 
         log σ = min + ½(max − min)(tanh(x) + 1). log π follows the original TD-MPC2 code
@@ -194,10 +209,19 @@ class WorldModel(nn.Module):
         log_prob = log_prob - torch.log(F.relu(1 - a.pow(2)) + 1e-6).sum(-1)
         return a, torch.tanh(mu), log_prob
 
-    def q_logits(self, z: torch.Tensor, a: torch.Tensor, members: torch.Tensor | None = None,
-                 target: bool = False, detach: bool = False) -> torch.Tensor:
-        params = self.target_params if target else (
-            [p.detach() for p in self.Qs.params()] if detach else None)
+    def q_logits(
+        self,
+        z: torch.Tensor,
+        a: torch.Tensor,
+        members: torch.Tensor | None = None,
+        target: bool = False,
+        detach: bool = False,
+    ) -> torch.Tensor:
+        params = (
+            self.target_params
+            if target
+            else ([p.detach() for p in self.Qs.params()] if detach else None)
+        )
         return self.Qs(torch.cat([z, a], dim=-1), members, params, dropout=not target)
 
     @torch.no_grad()

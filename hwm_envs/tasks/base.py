@@ -32,8 +32,9 @@ class Task:
     def bind(self, model: mujoco.MjModel, robot: Robot) -> None:
         """Looks up the task's ids in the compiled scene. Called once by the env."""
 
-    def reset(self, model: mujoco.MjModel, data: mujoco.MjData, robot: Robot,
-              rng: np.random.Generator) -> None:
+    def reset(
+        self, model: mujoco.MjModel, data: mujoco.MjData, robot: Robot, rng: np.random.Generator
+    ) -> None:
         """Task-specific reset after the robot's keyframe and noise (e.g. draw a goal)."""
 
     def before_step(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:

@@ -37,11 +37,18 @@ class Door(Task):
     obs_parts = (("door", 4), ("handle_rel", 3))
     target_parts: ClassVar[dict[str, str]] = {"door_handle": "handle_rel"}
 
-    def __init__(self, latch_angle: float = 0.75, stand_weight: float = 0.1,
-                 door_open_weight: float = 0.45, handle_weight: float = 0.05,
-                 proximity_weight: float = 0.05, passage_weight: float = 0.35,
-                 termination_height: float = 0.58, door_open_angle: float = 0.8,
-                 near_handle_distance: float = 0.25) -> None:
+    def __init__(
+        self,
+        latch_angle: float = 0.75,
+        stand_weight: float = 0.1,
+        door_open_weight: float = 0.45,
+        handle_weight: float = 0.05,
+        proximity_weight: float = 0.05,
+        passage_weight: float = 0.35,
+        termination_height: float = 0.58,
+        door_open_angle: float = 0.8,
+        near_handle_distance: float = 0.25,
+    ) -> None:
         if not 0.0 < latch_angle < 1.4:
             raise ValueError(f"latch_angle must lie in (0, 1.4) rad, got {latch_angle}")
         self.latch_angle = latch_angle
@@ -62,8 +69,9 @@ class Door(Task):
         self._grip = model.site("handle_grip").id
         self.doorway = np.array([PASSAGE_X + 0.2, 0.0, 0.98])
 
-    def reset(self, model: mujoco.MjModel, data: mujoco.MjData, robot: Robot,
-              rng: np.random.Generator) -> None:
+    def reset(
+        self, model: mujoco.MjModel, data: mujoco.MjData, robot: Robot, rng: np.random.Generator
+    ) -> None:
         data.qpos[self._door_q] = 0.0
         data.qpos[self._handle_q] = 0.0
         data.eq_active[self._latch] = 1
@@ -87,8 +95,10 @@ class Door(Task):
 
     def _hand_distances(self, data: mujoco.MjData, robot: Robot) -> tuple[float, float]:
         grip = data.site_xpos[self._grip]
-        return (float(np.linalg.norm(robot.hand_position(data, 0) - grip)),
-                float(np.linalg.norm(robot.hand_position(data, 1) - grip)))
+        return (
+            float(np.linalg.norm(robot.hand_position(data, 0) - grip)),
+            float(np.linalg.norm(robot.hand_position(data, 1) - grip)),
+        )
 
     def write_obs(self, data: mujoco.MjData, robot: Robot, out: np.ndarray) -> None:
         out[0] = data.qpos[self._door_q]
@@ -107,19 +117,30 @@ class Door(Task):
             "upright": upright,
             "small_control": rewards.small_control(data.actuator_force),
             "door_open": min(1.0, q_door * abs(q_door)),
-            "handle": rewards.tolerance(q_handle, bounds=(self.latch_angle, 2.0),
-                                        margin=self.latch_angle, sigmoid="linear"),
-            "proximity": rewards.tolerance(min(self._hand_distances(data, robot)),
-                                           bounds=(0.0, 0.25), margin=1.0, sigmoid="linear"),
-            "passage": rewards.tolerance(float(data.site_xpos[robot.imu_site, 0]),
-                                         bounds=(PASSAGE_X, float("inf")), margin=1.0,
-                                         sigmoid="linear", value_at_margin=0.0),
+            "handle": rewards.tolerance(
+                q_handle, bounds=(self.latch_angle, 2.0), margin=self.latch_angle, sigmoid="linear"
+            ),
+            "proximity": rewards.tolerance(
+                min(self._hand_distances(data, robot)),
+                bounds=(0.0, 0.25),
+                margin=1.0,
+                sigmoid="linear",
+            ),
+            "passage": rewards.tolerance(
+                float(data.site_xpos[robot.imu_site, 0]),
+                bounds=(PASSAGE_X, float("inf")),
+                margin=1.0,
+                sigmoid="linear",
+                value_at_margin=0.0,
+            ),
         }
-        r = (self.stand_weight * standing * upright * terms["small_control"]
-             + self.door_open_weight * terms["door_open"]
-             + self.handle_weight * terms["handle"]
-             + self.proximity_weight * terms["proximity"]
-             + self.passage_weight * terms["passage"])
+        r = (
+            self.stand_weight * standing * upright * terms["small_control"]
+            + self.door_open_weight * terms["door_open"]
+            + self.handle_weight * terms["handle"]
+            + self.proximity_weight * terms["proximity"]
+            + self.passage_weight * terms["passage"]
+        )
         return r, terms
 
     def terminated(self, data: mujoco.MjData, robot: Robot) -> bool:

@@ -30,10 +30,17 @@ class Reach(Task):
     obs_parts = (("goal_rel", 3),)
     target_parts: ClassVar[dict[str, str]] = {"goal": "goal_rel"}
 
-    def __init__(self, goal_low: tuple[float, float, float] = GOAL_LOW,
-                 goal_high: tuple[float, float, float] = GOAL_HIGH, upright_weight: float = 5.0,
-                 velocity_weight: float = 1e-4, near_bonus: float = 5.0, near_distance: float = 1.0,
-                 goal_bonus: float = 10.0, goal_distance: float = 0.05) -> None:
+    def __init__(
+        self,
+        goal_low: tuple[float, float, float] = GOAL_LOW,
+        goal_high: tuple[float, float, float] = GOAL_HIGH,
+        upright_weight: float = 5.0,
+        velocity_weight: float = 1e-4,
+        near_bonus: float = 5.0,
+        near_distance: float = 1.0,
+        goal_bonus: float = 10.0,
+        goal_distance: float = 0.05,
+    ) -> None:
         self.goal_low = np.asarray(goal_low, dtype=np.float64)
         self.goal_high = np.asarray(goal_high, dtype=np.float64)
         if self.goal_low.shape != (3,) or self.goal_high.shape != (3,):
@@ -51,8 +58,9 @@ class Reach(Task):
     def bind(self, model: mujoco.MjModel, robot: Robot) -> None:
         self._marker = model.body("goal_marker").mocapid[0]
 
-    def reset(self, model: mujoco.MjModel, data: mujoco.MjData, robot: Robot,
-              rng: np.random.Generator) -> None:
+    def reset(
+        self, model: mujoco.MjModel, data: mujoco.MjData, robot: Robot, rng: np.random.Generator
+    ) -> None:
         self.goal = rng.uniform(self.goal_low, self.goal_high)
         data.mocap_pos[self._marker] = self.goal
 

@@ -23,8 +23,13 @@ class Stand(Task):
     success_bar = 800.0
     needs_com_velocity = True
 
-    def __init__(self, stand_height: float = rewards.STAND_HEIGHT, upright_margin: float = 1.9,
-                 dont_move_margin: float = 2.0, termination_height: float = 0.2) -> None:
+    def __init__(
+        self,
+        stand_height: float = rewards.STAND_HEIGHT,
+        upright_margin: float = 1.9,
+        dont_move_margin: float = 2.0,
+        termination_height: float = 0.2,
+    ) -> None:
         self.stand_height = stand_height
         self.upright_margin = upright_margin
         self.dont_move_margin = dont_move_margin
@@ -41,8 +46,9 @@ class Stand(Task):
     def reward(self, data: mujoco.MjData, robot: Robot) -> tuple[float, dict[str, float]]:
         terms = self.stand_terms(data, robot)
         horizontal = robot.com_velocity(data)[:2]
-        terms["dont_move"] = float(np.mean(rewards.tolerance(horizontal,
-                                                             margin=self.dont_move_margin)))
+        terms["dont_move"] = float(
+            np.mean(rewards.tolerance(horizontal, margin=self.dont_move_margin))
+        )
         r = terms["small_control"] * terms["standing"] * terms["upright"] * terms["dont_move"]
         return r, terms
 

@@ -22,19 +22,32 @@ class Walk(Stand):
     name = "walk"
     success_bar = 700.0
 
-    def __init__(self, move_speed: float = WALK_SPEED, stand_height: float = rewards.STAND_HEIGHT,
-                 upright_margin: float = 1.9, termination_height: float = 0.2) -> None:
+    def __init__(
+        self,
+        move_speed: float = WALK_SPEED,
+        stand_height: float = rewards.STAND_HEIGHT,
+        upright_margin: float = 1.9,
+        termination_height: float = 0.2,
+    ) -> None:
         if move_speed <= 0:
             raise ValueError(f"move_speed must be positive (use HWM-Stand for 0), got {move_speed}")
-        super().__init__(stand_height=stand_height, upright_margin=upright_margin,
-                         termination_height=termination_height)
+        super().__init__(
+            stand_height=stand_height,
+            upright_margin=upright_margin,
+            termination_height=termination_height,
+        )
         self.move_speed = move_speed
 
     def reward(self, data: mujoco.MjData, robot: Robot) -> tuple[float, dict[str, float]]:
         terms = self.stand_terms(data, robot)
         vx = float(robot.com_velocity(data)[0])
-        move = rewards.tolerance(vx, bounds=(self.move_speed, float("inf")),
-                                 margin=self.move_speed, sigmoid="linear", value_at_margin=0.0)
+        move = rewards.tolerance(
+            vx,
+            bounds=(self.move_speed, float("inf")),
+            margin=self.move_speed,
+            sigmoid="linear",
+            value_at_margin=0.0,
+        )
         terms["move"] = (5.0 * move + 1.0) / 6.0
         terms["com_velocity_x"] = vx
         r = terms["small_control"] * terms["standing"] * terms["upright"] * terms["move"]
@@ -46,7 +59,16 @@ class Run(Walk):
 
     name = "run"
 
-    def __init__(self, move_speed: float = RUN_SPEED, stand_height: float = rewards.STAND_HEIGHT,
-                 upright_margin: float = 1.9, termination_height: float = 0.2) -> None:
-        super().__init__(move_speed=move_speed, stand_height=stand_height,
-                         upright_margin=upright_margin, termination_height=termination_height)
+    def __init__(
+        self,
+        move_speed: float = RUN_SPEED,
+        stand_height: float = rewards.STAND_HEIGHT,
+        upright_margin: float = 1.9,
+        termination_height: float = 0.2,
+    ) -> None:
+        super().__init__(
+            move_speed=move_speed,
+            stand_height=stand_height,
+            upright_margin=upright_margin,
+            termination_height=termination_height,
+        )

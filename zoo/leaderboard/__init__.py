@@ -35,9 +35,20 @@ from hwm_zoo.leaderboard.config import (
 )
 from hwm_zoo.leaderboard.table import build_table, steps_to_convergence, write_table
 
-__all__ = ["BACKENDS", "Job", "LeaderboardError", "Preset", "build_table", "entry_names",
-           "load_preset", "plan_jobs", "preset_names", "run_leaderboard", "steps_to_convergence",
-           "with_choices"]
+__all__ = [
+    "BACKENDS",
+    "Job",
+    "LeaderboardError",
+    "Preset",
+    "build_table",
+    "entry_names",
+    "load_preset",
+    "plan_jobs",
+    "preset_names",
+    "run_leaderboard",
+    "steps_to_convergence",
+    "with_choices",
+]
 
 BACKENDS = ("local", "ray")
 
@@ -46,8 +57,9 @@ class SweepDisplay:
     """A bar for the sweep (jobs done / total) and one per running job (env steps at its last
     evaluation); with `enabled=False` (no terminal), a line per job event instead."""
 
-    def __init__(self, jobs: list[Job], done: int, enabled: bool, log: Callable[[str], Any]
-                 ) -> None:
+    def __init__(
+        self, jobs: list[Job], done: int, enabled: bool, log: Callable[[str], Any]
+    ) -> None:
         self.enabled, self.log = enabled, log
         self.budgets = {job.key: job.steps for job in jobs}
         self.bars: dict[str, Any] = {}
@@ -57,8 +69,14 @@ class SweepDisplay:
             from tqdm import tqdm
 
             self.tqdm = tqdm
-            self.sweep = tqdm(total=len(jobs), initial=done, desc="sweep", unit="job", position=0,
-                              dynamic_ncols=True)
+            self.sweep = tqdm(
+                total=len(jobs),
+                initial=done,
+                desc="sweep",
+                unit="job",
+                position=0,
+                dynamic_ncols=True,
+            )
 
     def write(self, text: str) -> None:
         (self.tqdm.write if self.enabled else self.log)(text)
@@ -68,8 +86,14 @@ class SweepDisplay:
         if message == "started" and self.enabled:
             line = min(set(range(1, len(self.bars) + 2)) - set(self.lines.values()))
             self.lines[key] = line
-            self.bars[key] = self.tqdm(total=self.budgets[key], desc=key, unit="step",
-                                       position=line, leave=False, dynamic_ncols=True)
+            self.bars[key] = self.tqdm(
+                total=self.budgets[key],
+                desc=key,
+                unit="step",
+                position=line,
+                leave=False,
+                dynamic_ncols=True,
+            )
         elif isinstance(message, dict) and "step" in message and key in self.bars:
             bar = self.bars[key]
             bar.n = int(message["step"])
@@ -96,10 +120,17 @@ class SweepDisplay:
             self.sweep.close()
 
 
-def run_leaderboard(preset: Preset, out: str | Path | None = None, *, backend: str = "local",
-                    address: str | None = None, workers: int | None = None, run: bool = True,
-                    progress: bool = True, log: Callable[[str], Any] = print
-                    ) -> dict[str, Any]:
+def run_leaderboard(
+    preset: Preset,
+    out: str | Path | None = None,
+    *,
+    backend: str = "local",
+    address: str | None = None,
+    workers: int | None = None,
+    run: bool = True,
+    progress: bool = True,
+    log: Callable[[str], Any] = print,
+) -> dict[str, Any]:
     """Run the preset's unfinished jobs on `backend`, then write the table and the plots.
 
     `out` defaults to `results/<preset>`; `workers` (local backend) to the CPU count divided by
@@ -124,8 +155,10 @@ def run_leaderboard(preset: Preset, out: str | Path | None = None, *, backend: s
     todo = [job for job in jobs if not job.done()] if run else []
     log(budget_text(preset))
     if run:
-        log(f"{len(jobs)} job{'s' * (len(jobs) > 1)} in {out}/: {len(jobs) - len(todo)} finished "
-            f"already (skipped), {len(todo)} to run on the {backend} backend")
+        log(
+            f"{len(jobs)} job{'s' * (len(jobs) > 1)} in {out}/: {len(jobs) - len(todo)} finished "
+            f"already (skipped), {len(todo)} to run on the {backend} backend"
+        )
     outcomes: list[dict[str, Any]] = []
     if todo:
         ray, started = connect_ray(address) if backend == "ray" else (None, False)
@@ -135,8 +168,10 @@ def run_leaderboard(preset: Preset, out: str | Path | None = None, *, backend: s
                 outcomes = [display.finished(o) for o in run_ray(todo, ray)]
             else:
                 count = workers or max(1, int(hardware()["cpu_count"]) // preset.threads_per_job)
-                outcomes = [display.finished(o)
-                            for o in run_local(todo, min(count, len(todo)), display.message)]
+                outcomes = [
+                    display.finished(o)
+                    for o in run_local(todo, min(count, len(todo)), display.message)
+                ]
         finally:
             display.close()
             if started:

@@ -78,9 +78,11 @@ def load_entry(name: str) -> Entry:
     data = load_yaml(path)
     agent = data.pop("agent", name)
     if agent not in AGENTS:
-        raise ConfigError(f"{path}: key 'agent': {agent!r} is not a registered agent "
-                          f"({', '.join(sorted(AGENTS))}); register its class in "
-                          f"hwm_agents/registry.py")
+        raise ConfigError(
+            f"{path}: key 'agent': {agent!r} is not a registered agent "
+            f"({', '.join(sorted(AGENTS))}); register its class in "
+            f"hwm_agents/registry.py"
+        )
     return Entry(name, agent, path, task_sections(path, data, TASKS, other_keys=("agent",)))
 
 
@@ -106,17 +108,25 @@ def _check_per_entry(key: str, value: Any, entries: tuple[str, ...]) -> None:
     values = value if isinstance(value, Mapping) else {"default": value}
     unknown = set(values) - {"default", *entry_names()}
     if unknown:
-        raise ValueError(f"key {key!r}: {sorted(unknown)} are neither agents ("
-                         f"{', '.join(entry_names())}) nor 'default'")
+        raise ValueError(
+            f"key {key!r}: {sorted(unknown)} are neither agents ("
+            f"{', '.join(entry_names())}) nor 'default'"
+        )
     for name, item in values.items():
-        bad = isinstance(item, bool) or not isinstance(item, (int, kind)) \
+        bad = (
+            isinstance(item, bool)
+            or not isinstance(item, (int, kind))
             or item < (0 if key == "gpus_per_job" else 1)
+        )
         if bad:
-            raise ValueError(f"key {key!r}: {name}: {item!r} is not a "
-                             f"{'number >= 0' if kind is float else 'positive integer'}")
+            raise ValueError(
+                f"key {key!r}: {name}: {item!r} is not a "
+                f"{'number >= 0' if kind is float else 'positive integer'}"
+            )
     if isinstance(value, Mapping) and "default" not in value and set(entries) - set(value):
-        raise ValueError(f"key {key!r}: no value for {sorted(set(entries) - set(value))} "
-                         f"(add a 'default')")
+        raise ValueError(
+            f"key {key!r}: no value for {sorted(set(entries) - set(value))} (add a 'default')"
+        )
 
 
 @dataclass(frozen=True)
@@ -146,15 +156,17 @@ class Preset:
     overrides: Any = field(default_factory=dict)  # {entry: {config key: value}}
 
     def __post_init__(self) -> None:
-        for key, names, valid in (("agents", self.agents, entry_names()),
-                                  ("tasks", self.tasks, TASKS)):
+        for key, names, valid in (
+            ("agents", self.agents, entry_names()),
+            ("tasks", self.tasks, TASKS),
+        ):
             if not names:
-                raise ValueError(f"key {key!r}: at least one is needed; valid: "
-                                 f"{', '.join(valid)}")
+                raise ValueError(f"key {key!r}: at least one is needed; valid: {', '.join(valid)}")
             unknown = [n for n in names if n not in valid]
             if unknown:
-                raise LeaderboardError(f"unknown {key[:-1]} {unknown[0]!r}; valid: "
-                                       f"{', '.join(valid)}")
+                raise LeaderboardError(
+                    f"unknown {key[:-1]} {unknown[0]!r}; valid: {', '.join(valid)}"
+                )
             if len(set(names)) != len(names):
                 raise ValueError(f"key {key!r}: {list(names)} repeats a name")
         if not self.seeds or len(set(self.seeds)) != len(self.seeds) or min(self.seeds) < 0:
@@ -165,19 +177,25 @@ class Preset:
             value = getattr(self, key)
             if not (key == "checkpoint_every" and value is None):
                 _check_per_entry(key, value, self.agents)
-        for key, names in (("ours", [self.ours] if self.ours else []),
-                           ("baselines", self.baselines or ())):
+        for key, names in (
+            ("ours", [self.ours] if self.ours else []),
+            ("baselines", self.baselines or ()),
+        ):
             unknown = [n for n in names if n not in entry_names()]
             if unknown:
-                raise ValueError(f"key {key!r}: {unknown} are not agents; valid: "
-                                 f"{', '.join(entry_names())}")
+                raise ValueError(
+                    f"key {key!r}: {unknown} are not agents; valid: {', '.join(entry_names())}"
+                )
         if not isinstance(self.overrides, Mapping) or not all(
-                isinstance(v, Mapping) for v in self.overrides.values()):
+            isinstance(v, Mapping) for v in self.overrides.values()
+        ):
             raise ValueError("key 'overrides': must map an agent to a mapping of config keys")
         unknown = set(self.overrides) - set(entry_names())
         if unknown:
-            raise ValueError(f"key 'overrides': unknown agents {sorted(unknown)}; valid: "
-                             f"{', '.join(entry_names())}")
+            raise ValueError(
+                f"key 'overrides': unknown agents {sorted(unknown)}; valid: "
+                f"{', '.join(entry_names())}"
+            )
 
     def value(self, key: str, entry: str) -> Any:
         """A per-entry setting for `entry` (`checkpoint_every` falls back to `eval_every`)."""
@@ -208,8 +226,10 @@ def load_preset(name: str) -> Preset:
     if path.suffix not in (".yaml", ".yml"):
         path = presets_root() / f"{name}.yaml"
         if not path.is_file():
-            raise LeaderboardError(f"unknown preset {name!r}; valid: "
-                                   f"{', '.join(preset_names())} (or the path of a preset YAML)")
+            raise LeaderboardError(
+                f"unknown preset {name!r}; valid: "
+                f"{', '.join(preset_names())} (or the path of a preset YAML)"
+            )
     data = load_yaml(path)
     if "name" in data:
         raise ConfigError(f"{path}: key 'name' is the file's stem; remove it")
@@ -221,8 +241,9 @@ def load_preset(name: str) -> Preset:
 
 def with_choices(preset: Preset, **choices: Any) -> Preset:
     """`preset` with the command line's choices (None: keep the preset's), validated again."""
-    changes = {k: tuple(v) if isinstance(v, list) else v for k, v in choices.items()
-               if v is not None}
+    changes = {
+        k: tuple(v) if isinstance(v, list) else v for k, v in choices.items() if v is not None
+    }
     try:
         return dataclasses.replace(preset, **changes)
     except LeaderboardError:
@@ -283,8 +304,10 @@ def job_overrides(preset: Preset, entry: Entry, task: str) -> dict[str, Any]:
     from_dict(cls, settings, where=f"{entry.path} [{task}]")
     extra = dict(preset.overrides.get(entry.name, {}))
     if "seed" in settings or "seed" in extra:
-        raise ConfigError(f"{entry.path} / preset {preset.name}: key 'seed': seeds come from "
-                          f"the preset's 'seeds', not from a config")
+        raise ConfigError(
+            f"{entry.path} / preset {preset.name}: key 'seed': seeds come from "
+            f"the preset's 'seeds', not from a config"
+        )
     merged = {**settings, **extra}
     if "threads" in {f.name for f in dataclasses.fields(cls)}:
         merged.setdefault("threads", preset.threads_per_job)
@@ -301,24 +324,32 @@ def plan_jobs(preset: Preset, out: str | Path) -> list[Job]:
         for task in preset.tasks:
             overrides = job_overrides(preset, entry, task)
             for seed in preset.seeds:
-                job = Job(entry_name, entry.agent, task, seed,
-                          steps=preset.value("steps", entry_name),
-                          eval_every=preset.value("eval_every", entry_name),
-                          eval_episodes=preset.value("eval_episodes", entry_name),
-                          checkpoint_every=preset.value("checkpoint_every", entry_name),
-                          threads=preset.threads_per_job,
-                          gpus=float(preset.value("gpus_per_job", entry_name)),
-                          overrides=overrides,
-                          folder=Path(out) / entry_name / task / f"seed{seed}",
-                          video=preset.video)
+                job = Job(
+                    entry_name,
+                    entry.agent,
+                    task,
+                    seed,
+                    steps=preset.value("steps", entry_name),
+                    eval_every=preset.value("eval_every", entry_name),
+                    eval_episodes=preset.value("eval_episodes", entry_name),
+                    checkpoint_every=preset.value("checkpoint_every", entry_name),
+                    threads=preset.threads_per_job,
+                    gpus=float(preset.value("gpus_per_job", entry_name)),
+                    overrides=overrides,
+                    folder=Path(out) / entry_name / task / f"seed{seed}",
+                    video=preset.video,
+                )
                 record = job.record()
                 if record is not None and (
-                        record.get("agent") != job.agent or record.get("env_id") != job.env_id
-                        or _comparable(record.get("overrides", {})) != _comparable(overrides)):
+                    record.get("agent") != job.agent
+                    or record.get("env_id") != job.env_id
+                    or _comparable(record.get("overrides", {})) != _comparable(overrides)
+                ):
                     raise LeaderboardError(
                         f"{job.folder} holds a run of {record.get('agent')} on "
                         f"{record.get('env_id')} with overrides {record.get('overrides')}, not "
-                        f"this job's {overrides}; remove the folder or choose another --out")
+                        f"this job's {overrides}; remove the folder or choose another --out"
+                    )
                 jobs.append(job)
     return jobs
 
@@ -346,10 +377,12 @@ def budget_text(preset: Preset) -> str:
     """The sweep's budget in plain words, printed before it runs and above the table."""
     seeds, threads = len(preset.seeds), preset.threads_per_job
     episodes = _per_entry_text(preset, "eval_episodes")
-    text = (f"{preset.name} preset: {seeds} seed{'s' * (seeds > 1)} "
-            f"({', '.join(map(str, preset.seeds))}) on {', '.join(preset.tasks)}; env steps per "
-            f"run: {_per_entry_text(preset, 'steps')}; evaluation every "
-            f"{_per_entry_text(preset, 'eval_every')} steps over {episodes} "
-            f"episode{'' if episodes == '1' else 's'}; {threads} torch "
-            f"thread{'s' * (threads > 1)} per job.")
+    text = (
+        f"{preset.name} preset: {seeds} seed{'s' * (seeds > 1)} "
+        f"({', '.join(map(str, preset.seeds))}) on {', '.join(preset.tasks)}; env steps per "
+        f"run: {_per_entry_text(preset, 'steps')}; evaluation every "
+        f"{_per_entry_text(preset, 'eval_every')} steps over {episodes} "
+        f"episode{'' if episodes == '1' else 's'}; {threads} torch "
+        f"thread{'s' * (threads > 1)} per job."
+    )
     return text + (f"\n{' '.join(preset.description.split())}" if preset.description else "")

@@ -34,7 +34,7 @@ def plot_task(table: dict[str, Any], task: str, path: str | Path) -> Path:
             continue
         steps, mean, std = _mean_curve(runs)
         label = entry + ("" if cell["counted"] else f" ({cell['status']})")
-        line, = ax.plot(steps, mean, label=label, linestyle="-" if cell["counted"] else "--")
+        (line,) = ax.plot(steps, mean, label=label, linestyle="-" if cell["counted"] else "--")
         ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.2)
         largest = max(largest, int(steps[-1]))
         positive = steps[steps > 0]
@@ -42,8 +42,12 @@ def plot_task(table: dict[str, Any], task: str, path: str | Path) -> Path:
             smallest = min(smallest or positive[0], int(positive[0]))
     ax.axhline(row["bar"], color="black", linestyle=":", label=f"success bar {row['bar']:g}")
     if row["expert"]:
-        ax.axhline(row["expert"]["return_mean"], color="grey", linestyle="-.",
-                   label=f"expert {row['expert']['expert']} (pretrained PPO)")
+        ax.axhline(
+            row["expert"]["return_mean"],
+            color="grey",
+            linestyle="-.",
+            label=f"expert {row['expert']['expert']} (pretrained PPO)",
+        )
     if smallest and largest / smallest >= 20:  # budgets of different scales: show them all
         ax.set_xscale("symlog", linthresh=smallest)
         ax.set_xlim(0, largest * 1.1)

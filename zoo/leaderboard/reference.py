@@ -23,8 +23,17 @@ from hwm_agents.common.checkpoint import read_meta
 from hwm_zoo.leaderboard.config import ENV_ID_OF, Preset, job_overrides, load_entry
 
 PLAN_EPISODES = 10
-PLAN_KEYS = ("planner", "planner_temperature", "planner_base_url", "planner_model",
-             "instruction", "experts", "replan", "stall_steps", "fusion")
+PLAN_KEYS = (
+    "planner",
+    "planner_temperature",
+    "planner_base_url",
+    "planner_model",
+    "instruction",
+    "experts",
+    "replan",
+    "stall_steps",
+    "fusion",
+)
 """The MetaWorld settings the plan alone depends on (the rest configure TD-MPC2 and the gate)."""
 
 
@@ -43,10 +52,16 @@ def expert_reference() -> dict[str, dict[str, Any]]:
             continue
         policy = root / row["expert"] / "policy"
         meta = read_meta(policy)["meta"] if policy.with_suffix(".json").is_file() else {}
-        rows[task] = {"entry": "expert", "expert": row["expert"], "task": task,
-                      "return_mean": row["return_mean"], "return_std": row["return_std"],
-                      "success_rate": row["success_rate"], "episodes": row["episodes"],
-                      "training_steps": meta.get("training", {}).get("steps")}
+        rows[task] = {
+            "entry": "expert",
+            "expert": row["expert"],
+            "task": task,
+            "return_mean": row["return_mean"],
+            "return_std": row["return_std"],
+            "success_rate": row["success_rate"],
+            "episodes": row["episodes"],
+            "training_steps": meta.get("training", {}).get("steps"),
+        }
     return rows
 
 
@@ -54,8 +69,13 @@ def plan_reference_path(out: str | Path, task: str) -> Path:
     return Path(out) / "plan_alone" / f"{task}.json"
 
 
-def evaluate_plan_references(preset: Preset, out: str | Path, *, episodes: int = PLAN_EPISODES,
-                             log: Callable[[str], Any] = print) -> dict[str, dict[str, Any]]:
+def evaluate_plan_references(
+    preset: Preset,
+    out: str | Path,
+    *,
+    episodes: int = PLAN_EPISODES,
+    log: Callable[[str], Any] = print,
+) -> dict[str, dict[str, Any]]:
     """Measure (or reuse) the plan alone on each of the preset's tasks; returns the rows."""
     if not _shows_plan(preset):
         return {}
@@ -74,27 +94,42 @@ def evaluate_plan_references(preset: Preset, out: str | Path, *, episodes: int =
         config = from_dict(MetaWorldConfig, job_overrides(preset, entry, task))
         env = gym.make(env_id)
         experts, _ = select_experts(env, config)  # cheap, unlike the planner: the cache key
-        inputs = {"env_id": env_id, "entry": entry.name, "episodes": episodes, "seed": EVAL_SEED,
-                  "settings": {k: to_dict(config)[k] for k in PLAN_KEYS},
-                  "expert_digests": {e.name: expert_digest(e) for e in experts}}
+        inputs = {
+            "env_id": env_id,
+            "entry": entry.name,
+            "episodes": episodes,
+            "seed": EVAL_SEED,
+            "settings": {k: to_dict(config)[k] for k in PLAN_KEYS},
+            "expert_digests": {e.name: expert_digest(e) for e in experts},
+        }
         path = plan_reference_path(out, task)
         stored = json.loads(path.read_text()) if path.is_file() else None
         if stored is not None and stored.get("inputs") == inputs:
             rows[task] = stored
             env.close()
             continue
-        log(f"[plan alone/{task}] {episodes} evaluation episodes of the {entry.name} plan "
-            "without learning")
+        log(
+            f"[plan alone/{task}] {episodes} evaluation episodes of the {entry.name} plan "
+            "without learning"
+        )
         policy = PlanPolicy(env, config, library={e.name: e for e in experts})
         summary = policy.evaluate(episodes, seed=EVAL_SEED).summary()
         env.close()
-        rows[task] = {"entry": "plan_alone", "task": task, "inputs": inputs, **summary,
-                      **policy.describe()}
+        rows[task] = {
+            "entry": "plan_alone",
+            "task": task,
+            "inputs": inputs,
+            **summary,
+            **policy.describe(),
+        }
         atomic_write_text(path, json.dumps(rows[task], indent=1) + "\n")
     return rows
 
 
 def _shows_plan(preset: Preset) -> bool:
     """The column exists when the preset asks for it and `ours` is a MetaWorld agent."""
-    return bool(preset.reference_plan and preset.ours_entry
-                and load_entry(preset.ours_entry).agent == "metaworld")
+    return bool(
+        preset.reference_plan
+        and preset.ours_entry
+        and load_entry(preset.ours_entry).agent == "metaworld"
+    )

@@ -25,8 +25,12 @@ _REPORT: Any = None  # the pool worker's message queue (set by _init_worker)
 
 
 def _outcome(job: Job, status: str, started: float, error: str | None = None) -> Outcome:
-    return {"job": job.key, "status": status, "error": error,
-            "wall_s": round(time.time() - started, 1)}
+    return {
+        "job": job.key,
+        "status": status,
+        "error": error,
+        "wall_s": round(time.time() - started, 1),
+    }
 
 
 def execute(job: Job) -> Outcome:
@@ -43,9 +47,18 @@ def execute(job: Job) -> Outcome:
     started = time.time()
     report("started")
     try:
-        run_job(job.agent, job.env_id, job.steps, job.folder, overrides=job.overrides,
-                seed=job.seed, eval_every=job.eval_every, eval_episodes=job.eval_episodes,
-                checkpoint_every=job.checkpoint_every, log=report)
+        run_job(
+            job.agent,
+            job.env_id,
+            job.steps,
+            job.folder,
+            overrides=job.overrides,
+            seed=job.seed,
+            eval_every=job.eval_every,
+            eval_episodes=job.eval_episodes,
+            checkpoint_every=job.checkpoint_every,
+            log=report,
+        )
         if job.video:
             _record_video(job)
     except RunLockedError as err:  # another process runs this job: leave its folder alone
@@ -84,8 +97,9 @@ def _init_worker(report: Any, threads: int) -> None:
         os.environ[name] = str(threads)
 
 
-def run_local(jobs: list[Job], workers: int, on_message: Callable[[str, Any], None]
-              ) -> Iterator[Outcome]:
+def run_local(
+    jobs: list[Job], workers: int, on_message: Callable[[str, Any], None]
+) -> Iterator[Outcome]:
     """The jobs in a pool of `workers` spawned processes (spawn: safe with torch's threads),
     yielding each outcome as it finishes; worker messages go to `on_message(key, message)`.
 
@@ -108,9 +122,12 @@ def run_local(jobs: list[Job], workers: int, on_message: Callable[[str, Any], No
             on_message(key, message)
 
     while jobs:
-        pool = cf.ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context,
-                                      initializer=_init_worker,
-                                      initargs=(messages, max(job.threads for job in jobs)))
+        pool = cf.ProcessPoolExecutor(
+            min(workers, len(jobs)),
+            mp_context=context,
+            initializer=_init_worker,
+            initargs=(messages, max(job.threads for job in jobs)),
+        )
         try:
             futures = {pool.submit(execute, job): job for job in jobs}
             pending, jobs = set(futures), []
@@ -127,8 +144,7 @@ def run_local(jobs: list[Job], workers: int, on_message: Callable[[str, Any], No
                             continue
                         text = f"{type(err).__name__}: the worker process died running it"
                         atomic_write_text(job.folder / "error.txt", text + "\n")
-                        yield {"job": job.key, "status": "failed", "error": text,
-                               "wall_s": None}
+                        yield {"job": job.key, "status": "failed", "error": text, "wall_s": None}
         except BaseException:  # Ctrl-C or SIGTERM: stop the workers (no public API < 3.14)
             for process in list((getattr(pool, "_processes", None) or {}).values()):
                 process.terminate()
@@ -143,13 +159,16 @@ def _check_reachable(address: str, timeout: float = 5.0) -> None:
     """Fail fast on `[ray://]host:port` that nothing answers (ray.init would retry minutes)."""
     host, sep, port = address.split("://", 1)[-1].rpartition(":")
     if not sep or not port.isdigit():
-        raise LeaderboardError(f"Ray address {address!r} is not host:port, ray://host:port, "
-                               f"'auto' or 'local'")
+        raise LeaderboardError(
+            f"Ray address {address!r} is not host:port, ray://host:port, 'auto' or 'local'"
+        )
     try:
         socket.create_connection((host, int(port)), timeout=timeout).close()
     except OSError as err:
-        raise LeaderboardError(f"cannot reach the Ray cluster at {address!r} ({err}); start it "
-                               f"with `ray start --head` or fix --address / RAY_ADDRESS") from None
+        raise LeaderboardError(
+            f"cannot reach the Ray cluster at {address!r} ({err}); start it "
+            f"with `ray start --head` or fix --address / RAY_ADDRESS"
+        ) from None
 
 
 def connect_ray(address: str | None) -> tuple[Any, bool]:
@@ -179,11 +198,12 @@ def run_ray(jobs: list[Job], ray: Any) -> Iterator[Outcome]:
     need = max(job.gpus for job in jobs)
     have = ray.cluster_resources().get("GPU", 0)
     if need > have:
-        raise LeaderboardError(f"the preset reserves {need:g} GPU per job but the Ray cluster "
-                               f"has {have:g}; set gpus_per_job: 0 in the preset or add GPUs")
+        raise LeaderboardError(
+            f"the preset reserves {need:g} GPU per job but the Ray cluster "
+            f"has {have:g}; set gpus_per_job: 0 in the preset or add GPUs"
+        )
     task = ray.remote(execute)
-    refs = {task.options(num_cpus=job.threads, num_gpus=job.gpus).remote(job): job
-            for job in jobs}
+    refs = {task.options(num_cpus=job.threads, num_gpus=job.gpus).remote(job): job for job in jobs}
     pending = list(refs)
     while pending:
         done, pending = ray.wait(pending, num_returns=1, timeout=1.0)
@@ -192,5 +212,4 @@ def run_ray(jobs: list[Job], ray: Any) -> Iterator[Outcome]:
                 yield ray.get(ref)
             except Exception as err:  # the task's worker died
                 job = refs[ref]
-                yield {"job": job.key, "status": "failed", "error": f"Ray: {err}",
-                       "wall_s": None}
+                yield {"job": job.key, "status": "failed", "error": f"Ray: {err}", "wall_s": None}

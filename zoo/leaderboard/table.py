@@ -46,8 +46,9 @@ def steps_to_convergence(steps: list[int], returns: list[float], bar: float) -> 
             return step
     if len(returns) < SMOOTHING + 1:
         return None
-    smooth = [float(np.mean(returns[max(0, i - SMOOTHING + 1):i + 1]))
-              for i in range(len(returns))]
+    smooth = [
+        float(np.mean(returns[max(0, i - SMOOTHING + 1) : i + 1])) for i in range(len(returns))
+    ]
     final, tolerance = smooth[-1], TOLERANCE * abs(bar)
     if final - returns[0] <= tolerance:
         return None
@@ -78,13 +79,19 @@ def read_run(job: Job) -> dict[str, Any]:
         status = "partial" if curve else "missing"
     last = curve[-1] if curve else {}
     steps = [int(row["step"]) for row in curve]
-    return {"seed": job.seed, "status": status, "folder": str(job.folder),
-            "steps_done": int(record.get("num_timesteps", steps[-1] if steps else 0)),
-            "return_mean": last.get("return_mean"), "success_rate": last.get("success_rate"),
-            "conv_steps": steps_to_convergence(
-                steps, [row["return_mean"] for row in curve], BAR_OF[job.task]),
-            "wall_s": record.get("wall_s"),
-            "curve": {"step": steps, "return_mean": [row["return_mean"] for row in curve]}}
+    return {
+        "seed": job.seed,
+        "status": status,
+        "folder": str(job.folder),
+        "steps_done": int(record.get("num_timesteps", steps[-1] if steps else 0)),
+        "return_mean": last.get("return_mean"),
+        "success_rate": last.get("success_rate"),
+        "conv_steps": steps_to_convergence(
+            steps, [row["return_mean"] for row in curve], BAR_OF[job.task]
+        ),
+        "wall_s": record.get("wall_s"),
+        "curve": {"step": steps, "return_mean": [row["return_mean"] for row in curve]},
+    }
 
 
 def _summary(entry: str, task: str, budget: int, runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -93,31 +100,50 @@ def _summary(entry: str, task: str, budget: int, runs: list[dict[str, Any]]) -> 
     partial = [r for r in runs if r["status"] in ("partial", "failed") and r["curve"]["step"]]
     use = finished or partial
     failed = any(r["status"] == "failed" for r in runs)
-    status = ("finished" if len(finished) == len(runs) else "some finished" if finished
-              else "failed" if failed else "partial" if partial else "not run")
-    cell: dict[str, Any] = {"entry": entry, "task": task, "budget": budget, "status": status,
-                            "counted": bool(finished), "seeds": len(runs),
-                            "seeds_finished": len(finished), "runs": runs}
+    status = (
+        "finished"
+        if len(finished) == len(runs)
+        else "some finished"
+        if finished
+        else "failed"
+        if failed
+        else "partial"
+        if partial
+        else "not run"
+    )
+    cell: dict[str, Any] = {
+        "entry": entry,
+        "task": task,
+        "budget": budget,
+        "status": status,
+        "counted": bool(finished),
+        "seeds": len(runs),
+        "seeds_finished": len(finished),
+        "runs": runs,
+    }
     if use:
         returns = [r["return_mean"] for r in use]
         convs = [r["conv_steps"] for r in use if r["conv_steps"] is not None]
-        cell.update(return_mean=float(np.mean(returns)),
-                    return_std=float(np.std(returns)) if len(use) > 1 else None,
-                    success_rate=float(np.mean([r["success_rate"] for r in use])),
-                    conv_steps=float(np.mean(convs)) if convs else None,
-                    conv_seeds=len(convs), progress=min(r["steps_done"] for r in use))
+        cell.update(
+            return_mean=float(np.mean(returns)),
+            return_std=float(np.std(returns)) if len(use) > 1 else None,
+            success_rate=float(np.mean([r["success_rate"] for r in use])),
+            conv_steps=float(np.mean(convs)) if convs else None,
+            conv_seeds=len(convs),
+            progress=min(r["steps_done"] for r in use),
+        )
     return cell
 
 
-def _improvement(ours: float | None, best: float | None, higher_is_better: bool
-                 ) -> float | None:
+def _improvement(ours: float | None, best: float | None, higher_is_better: bool) -> float | None:
     if ours is None or best is None or best == 0:
         return None
     return 100.0 * ((ours - best) if higher_is_better else (best - ours)) / abs(best)
 
 
-def build_table(preset: Preset, jobs: list[Job],
-                plans: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
+def build_table(
+    preset: Preset, jobs: list[Job], plans: dict[str, dict[str, Any]] | None = None
+) -> dict[str, Any]:
     """Everything the table shows, as plain data (what leaderboard.json holds). `plans`: the
     plan-alone rows by task (`reference.evaluate_plan_references`)."""
     baselines = preset.baseline_entries()
@@ -129,21 +155,35 @@ def build_table(preset: Preset, jobs: list[Job],
         for entry in preset.agents:
             mine = [j for j in jobs if j.entry == entry and j.task == task]
             cells[entry] = _summary(entry, task, mine[0].steps, [read_run(j) for j in mine])
-        row: dict[str, Any] = {"env_id": ENV_ID_OF[task], "bar": BAR_OF[task], "cells": cells,
-                               "expert": experts.get(task), "plan_alone": plans.get(task)}
+        row: dict[str, Any] = {
+            "env_id": ENV_ID_OF[task],
+            "bar": BAR_OF[task],
+            "cells": cells,
+            "expert": experts.get(task),
+            "plan_alone": plans.get(task),
+        }
         if preset.ours_entry:
             counted = [cells[b] for b in baselines if cells[b]["counted"]]
             ours = cells[preset.ours_entry] if cells[preset.ours_entry]["counted"] else {}
             best_return = max((c["return_mean"] for c in counted), default=None)
-            best_conv = min((c["conv_steps"] for c in counted if c["conv_steps"] is not None),
-                            default=None)
+            best_conv = min(
+                (c["conv_steps"] for c in counted if c["conv_steps"] is not None), default=None
+            )
             row["improvement"] = {
                 "return_pct": _improvement(ours.get("return_mean"), best_return, True),
-                "conv_pct": _improvement(ours.get("conv_steps"), best_conv, False)}
+                "conv_pct": _improvement(ours.get("conv_steps"), best_conv, False),
+            }
         tasks[task] = row
-    return {"preset": preset.name, "budget": budget_text(preset), "ours": preset.ours_entry,
-            "baselines": list(baselines), "agents": list(preset.agents), "tasks": tasks,
-            "average": _average(preset, tasks), **provenance()}
+    return {
+        "preset": preset.name,
+        "budget": budget_text(preset),
+        "ours": preset.ours_entry,
+        "baselines": list(baselines),
+        "agents": list(preset.agents),
+        "tasks": tasks,
+        "average": _average(preset, tasks),
+        **provenance(),
+    }
 
 
 def _average(preset: Preset, tasks: dict[str, Any]) -> dict[str, Any]:
@@ -155,8 +195,10 @@ def _average(preset: Preset, tasks: dict[str, Any]) -> dict[str, Any]:
         cells = [tasks[t]["cells"][entry] for t in preset.tasks]
         if all(c["counted"] for c in cells):
             convs = [c["conv_steps"] for c in cells]
-            average[entry] = {"return_mean": float(np.mean([c["return_mean"] for c in cells])),
-                              "conv_steps": None if None in convs else float(np.mean(convs))}
+            average[entry] = {
+                "return_mean": float(np.mean([c["return_mean"] for c in cells])),
+                "conv_steps": None if None in convs else float(np.mean(convs)),
+            }
     return average
 
 
@@ -200,44 +242,85 @@ def format_markdown(table: dict[str, Any]) -> str:
     plans = any(t.get("plan_alone") for t in rows)
     header = [f"**{e}** (ours)" if e == ours else e for e in entries]
     if experts:
-        budgets = " / ".join(sorted({_steps(x["training_steps"]) for x in experts
-                                     if x["training_steps"]}))
-        header.append(f"expert (pretrained, PPO {budgets} steps)" if budgets
-                      else "expert (pretrained, PPO)")
+        budgets = " / ".join(
+            sorted({_steps(x["training_steps"]) for x in experts if x["training_steps"]})
+        )
+        header.append(
+            f"expert (pretrained, PPO {budgets} steps)" if budgets else "expert (pretrained, PPO)"
+        )
     if plans:
         header.append(f"{ours} plan alone (Σ wᵢπᵢ, no learning)")
     if ours:
         header.append("Imp. (%)")
     lines = ["| task | metric | " + " | ".join(header) + " |", "|" + "---|" * (len(header) + 2)]
 
-    def add(task: str, metric: str, cells: list[str], references: tuple[str, str] = ("", ""),
-            imp: str = "") -> None:
-        cells = (cells + ([references[0]] if experts else []) + ([references[1]] if plans else [])
-                 + ([imp] if ours else []))
+    def add(
+        task: str,
+        metric: str,
+        cells: list[str],
+        references: tuple[str, str] = ("", ""),
+        imp: str = "",
+    ) -> None:
+        cells = (
+            cells
+            + ([references[0]] if experts else [])
+            + ([references[1]] if plans else [])
+            + ([imp] if ours else [])
+        )
         lines.append(f"| {task} | {metric} | " + " | ".join(cells) + " |")
 
     first = next(iter(rows))["cells"]
     seeds = first[entries[0]]["seeds"]
-    add("budget", f"env steps per run × {seeds} seed{'s' * (seeds > 1)}",
-        [_steps(first[e]["budget"]) for e in entries])
+    add(
+        "budget",
+        f"env steps per run × {seeds} seed{'s' * (seeds > 1)}",
+        [_steps(first[e]["budget"]) for e in entries],
+    )
     for task, row in table["tasks"].items():
         cells, imp = row["cells"], row.get("improvement", {})
         (expert_return, expert_success), (plan_return, plan_success) = (
-            _reference_cells(row["expert"]), _reference_cells(row.get("plan_alone")))
-        add(f"**{task}** (bar {row['bar']:g})", "return ± std ↑",
-            [_return_cell(cells[e]) for e in entries], (expert_return, plan_return),
-            _pct(imp.get("return_pct")))
-        add("", "success", [f"{cells[e]['success_rate']:.0%}" if "success_rate" in cells[e]
-                            else "" for e in entries], (expert_success, plan_success))
-        add("", "steps to convergence ↓", [_conv_cell(cells[e]) for e in entries],
-            imp=_pct(imp.get("conv_pct")))
+            _reference_cells(row["expert"]),
+            _reference_cells(row.get("plan_alone")),
+        )
+        add(
+            f"**{task}** (bar {row['bar']:g})",
+            "return ± std ↑",
+            [_return_cell(cells[e]) for e in entries],
+            (expert_return, plan_return),
+            _pct(imp.get("return_pct")),
+        )
+        add(
+            "",
+            "success",
+            [
+                f"{cells[e]['success_rate']:.0%}" if "success_rate" in cells[e] else ""
+                for e in entries
+            ],
+            (expert_success, plan_success),
+        )
+        add(
+            "",
+            "steps to convergence ↓",
+            [_conv_cell(cells[e]) for e in entries],
+            imp=_pct(imp.get("conv_pct")),
+        )
     average = table["average"]
     if average:
-        add("**average**", "return ↑",
-            [f"{average[e]['return_mean']:.1f}" if e in average else "" for e in entries])
-        add("", "steps to convergence ↓",
-            [_steps(average[e]["conv_steps"]) if average.get(e, {}).get("conv_steps") is not None
-             else "" for e in entries])
+        add(
+            "**average**",
+            "return ↑",
+            [f"{average[e]['return_mean']:.1f}" if e in average else "" for e in entries],
+        )
+        add(
+            "",
+            "steps to convergence ↓",
+            [
+                _steps(average[e]["conv_steps"])
+                if average.get(e, {}).get("conv_steps") is not None
+                else ""
+                for e in entries
+            ],
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -257,26 +340,39 @@ def format_notes(table: dict[str, Any]) -> str:
     notes = [table["budget"], " ".join(NOTES.split())]
     experts = [t["expert"] for t in table["tasks"].values() if t["expert"]]
     if experts:
-        notes.append("Expert: a pretrained PPO policy of the expert library, measured by `hwm-zoo "
-                     "experts` (zoo/experts/evaluation.json; ± std over its "
-                     f"{experts[0]['episodes']} evaluation episodes, one policy); a reference "
-                     "for scale, not a baseline.")
+        notes.append(
+            "Expert: a pretrained PPO policy of the expert library, measured by `hwm-zoo "
+            "experts` (zoo/experts/evaluation.json; ± std over its "
+            f"{experts[0]['episodes']} evaluation episodes, one policy); a reference "
+            "for scale, not a baseline."
+        )
     plans = [t["plan_alone"] for t in table["tasks"].values() if t.get("plan_alone")]
     if plans:
-        notes.append(f"Plan alone: the frozen experts composed by {table['ours']}'s semantic "
-                     "weights, a = Σ wᵢπᵢ(s), with its plan stepping and replanning but no gate "
-                     "and no TD-MPC2 (`hwm_agents.hierarchical.PlanPolicy`, its settings for the "
-                     f"task; {plans[0]['episodes']} episodes on the agents' evaluation seeds): "
-                     "what the agent's guidance starts from before it learns.")
+        notes.append(
+            f"Plan alone: the frozen experts composed by {table['ours']}'s semantic "
+            "weights, a = Σ wᵢπᵢ(s), with its plan stepping and replanning but no gate "
+            "and no TD-MPC2 (`hwm_agents.hierarchical.PlanPolicy`, its settings for the "
+            f"task; {plans[0]['episodes']} episodes on the agents' evaluation seeds): "
+            "what the agent's guidance starts from before it learns."
+        )
     if table["ours"]:
-        notes.append(f"Imp. (%): {table['ours']} against the best of "
-                     f"{', '.join(table['baselines'])} (return: higher is better; steps to "
-                     f"convergence: lower is better).")
-    failed = [(task, r) for task, row in table["tasks"].items()
-              for cell in row["cells"].values() for r in cell["runs"] if r["status"] == "failed"]
+        notes.append(
+            f"Imp. (%): {table['ours']} against the best of "
+            f"{', '.join(table['baselines'])} (return: higher is better; steps to "
+            f"convergence: lower is better)."
+        )
+    failed = [
+        (task, r)
+        for task, row in table["tasks"].items()
+        for cell in row["cells"].values()
+        for r in cell["runs"]
+        if r["status"] == "failed"
+    ]
     if failed:
-        notes.append("Failed (the traceback is in each folder's error.txt; rerunning retries):\n"
-                     + "\n".join(f"- {r['folder']}" for _, r in failed))
+        notes.append(
+            "Failed (the traceback is in each folder's error.txt; rerunning retries):\n"
+            + "\n".join(f"- {r['folder']}" for _, r in failed)
+        )
     return "\n\n".join(notes) + "\n"
 
 
@@ -284,39 +380,80 @@ def _csv_rows(table: dict[str, Any]) -> list[dict[str, Any]]:
     rows = []
     for task, row in table["tasks"].items():
         for cell in row["cells"].values():
-            rows.append({"task": task, "entry": cell["entry"], "kind": "agent",
-                         **{k: cell.get(k) for k in (
-                             "status", "budget", "seeds", "seeds_finished", "return_mean",
-                             "return_std", "success_rate", "conv_steps", "conv_seeds",
-                             "progress")}})
+            rows.append(
+                {
+                    "task": task,
+                    "entry": cell["entry"],
+                    "kind": "agent",
+                    **{
+                        k: cell.get(k)
+                        for k in (
+                            "status",
+                            "budget",
+                            "seeds",
+                            "seeds_finished",
+                            "return_mean",
+                            "return_std",
+                            "success_rate",
+                            "conv_steps",
+                            "conv_seeds",
+                            "progress",
+                        )
+                    },
+                }
+            )
         if row["expert"]:
             expert = row["expert"]
-            rows.append({"task": task, "entry": f"expert:{expert['expert']}",
-                         "kind": "reference", "status": "pretrained",
-                         "budget": expert["training_steps"], "seeds": 1, "seeds_finished": 1,
-                         **{k: expert[k] for k in ("return_mean", "return_std",
-                                                   "success_rate")}})
+            rows.append(
+                {
+                    "task": task,
+                    "entry": f"expert:{expert['expert']}",
+                    "kind": "reference",
+                    "status": "pretrained",
+                    "budget": expert["training_steps"],
+                    "seeds": 1,
+                    "seeds_finished": 1,
+                    **{k: expert[k] for k in ("return_mean", "return_std", "success_rate")},
+                }
+            )
         if row.get("plan_alone"):
             plan = row["plan_alone"]
-            rows.append({"task": task, "entry": f"plan_alone:{table['ours']}",
-                         "kind": "reference", "status": "no learning", "budget": 0,
-                         "seeds": 1, "seeds_finished": 1,
-                         **{k: plan[k] for k in ("return_mean", "return_std", "success_rate")}})
+            rows.append(
+                {
+                    "task": task,
+                    "entry": f"plan_alone:{table['ours']}",
+                    "kind": "reference",
+                    "status": "no learning",
+                    "budget": 0,
+                    "seeds": 1,
+                    "seeds_finished": 1,
+                    **{k: plan[k] for k in ("return_mean", "return_std", "success_rate")},
+                }
+            )
     return rows
 
 
 def write_table(table: dict[str, Any], out: str | Path) -> str:
     """leaderboard.md, .csv and .json in `out`; returns the markdown."""
     out = Path(out)
-    markdown = (f"# Leaderboard: preset {table['preset']}\n\n" + format_markdown(table) + "\n"
-                + format_notes(table))
+    markdown = (
+        f"# Leaderboard: preset {table['preset']}\n\n"
+        + format_markdown(table)
+        + "\n"
+        + format_notes(table)
+    )
     atomic_write_text(out / "leaderboard.md", markdown)
     buffer = io.StringIO()
     rows = _csv_rows(table)
     writer = csv.DictWriter(buffer, list(rows[0]), extrasaction="ignore")
     writer.writeheader()
-    writer.writerows({k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
-                      for k, v in row.items()} for row in rows)
+    writer.writerows(
+        {
+            k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
+            for k, v in row.items()
+        }
+        for row in rows
+    )
     atomic_write_text(out / "leaderboard.csv", buffer.getvalue())
     atomic_write_text(out / "leaderboard.json", json.dumps(table, indent=1) + "\n")
     return markdown
