@@ -1,6 +1,6 @@
 """TD-MPC2 training speed on HWM-Walk: planning and update cost against the machine's GEMM rate.
 
-For each model size (1M, 5M), precision (fp32, bf16 autocast) and planning setting (the
+TD-MPC2: for each model size (1M, 5M), precision (fp32, bf16 autocast) and planning setting (the
 faithful 512 samples × 6 iterations, and the `cpu` preset), it measures in one process:
 - planning ms per env step (`agent.plan`), update ms per env step (`agent.update`, UTD 1), and
   env steps/s in training = 1 / (plan + update + env step);
@@ -11,7 +11,12 @@ faithful 512 samples × 6 iterations, and the `cpu` preset), it measures in one 
   timing plain `torch.mm` over the same list of shapes;
 - the achieved fraction of that roofline = (FLOPs / measured time) / GEMM rate.
 
-    python benchmarks/agent_speed.py [--steps 5] [--threads 2] [--out benchmarks/results/...]
+DreamerV3-lite (`--agents dreamerv3`, on by default): env steps/s in training at the preset's
+default train_ratio, ms per update and the fraction of the same roofline, by
+`dreamer_speed.measure` (its docstring says how the update's GEMMs are counted).
+
+    python benchmarks/agent_speed.py [--agents tdmpc2 dreamerv3] [--steps 5] [--threads 2]
+        [--dreamer-preset small] [--dreamer-steps 64] [--out benchmarks/results/...]
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ import hwm_envs  # noqa: F401
 from hwm_agents.common.provenance import provenance
 from hwm_agents.tdmpc2 import TDMPC2
 
-Shape = tuple[int, int, int]  # (rows M, in K, out N) of one Linear call
+from dreamer_speed import measure as measure_dreamer
+from roofline import Shape, flops, gemm_seconds
 
 
 def _mlp(rows: int, dims: list[int]) -> list[Shape]:
@@ -89,26 +95,6 @@ def update_shapes(agent: TDMPC2) -> Counter[Shape]:
     # policy: π with weight grads; 2 detached Q members pass gradients to their input only
     shapes.update(with_grad(fwd((h + 1) * b, pi)) + with_grad(fwd((h + 1) * b, q, 2), False))
     return shapes
-
-
-def flops(shapes: Counter[Shape]) -> float:
-    return float(sum(2 * m * k * n * count for (m, k, n), count in shapes.items()))
-
-
-def gemm_seconds(shapes: Counter[Shape], dtype: torch.dtype, repeats: int = 3) -> float:
-    """Seconds for plain torch.mm over `shapes` (best of `repeats`)."""
-    mats = [
-        (torch.randn(m, k, dtype=dtype), torch.randn(k, n, dtype=dtype), count)
-        for (m, k, n), count in shapes.items()
-    ]
-    best = float("inf")
-    for _ in range(repeats + 1):
-        start = time.perf_counter()
-        for x, w, count in mats:
-            for _ in range(count):
-                torch.mm(x, w)
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def measure(size: str, planning: str, bf16: bool, steps: int, seed_rows: int) -> dict:
@@ -185,29 +171,61 @@ COLUMNS = (
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=5, help="timed training steps per setting")
+    parser.add_argument(
+        "--agents", nargs="+", default=["tdmpc2", "dreamerv3"], choices=["tdmpc2", "dreamerv3"]
+    )
+    parser.add_argument("--steps", type=int, default=5, help="timed TD-MPC2 steps per setting")
     parser.add_argument("--threads", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--sizes", nargs="+", default=["1M", "5M"])
     parser.add_argument("--planning", nargs="+", default=["faithful", "cpu"])
-    parser.add_argument("--precision", nargs="+", default=["fp32", "bf16"])
+    parser.add_argument(
+        "--precision", nargs="+", default=["fp32", "bf16"], choices=["fp32", "bf16"]
+    )
+    parser.add_argument("--dreamer-preset", default="small", choices=["tiny", "small", "medium"])
+    parser.add_argument(
+        "--dreamer-steps",
+        type=int,
+        default=64,
+        help="timed DreamerV3-lite training env steps (after its random prefill)",
+    )
+    parser.add_argument("--dreamer-updates", type=int, default=5, help="timed bare updates")
     parser.add_argument("--out", help="write the rows and provenance as JSON here")
     args = parser.parse_args()
+    for name in ("steps", "threads", "dreamer_steps", "dreamer_updates"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be >= 1")
     torch.set_num_threads(args.threads)
-    rows = []
-    print(" | ".join(COLUMNS))
-    for size in args.sizes:
-        for planning in args.planning:
-            for precision in args.precision:
-                row = measure(size, planning, precision == "bf16", args.steps, 600)
-                rows.append(row)
-                print(" | ".join(str(row[c]) for c in COLUMNS), flush=True)
+    report: dict = {"threads": args.threads, "steps": args.steps}
+    if "tdmpc2" in args.agents:
+        rows = report["rows"] = []
+        print(" | ".join(COLUMNS))
+        for size in args.sizes:
+            for planning in args.planning:
+                for precision in args.precision:
+                    row = measure(size, planning, precision == "bf16", args.steps, 600)
+                    rows.append(row)
+                    print(" | ".join(str(row[c]) for c in COLUMNS), flush=True)
+    if "dreamerv3" in args.agents:
+        for precision in args.precision:
+            dreamer = measure_dreamer(
+                args.dreamer_preset,
+                steps=args.dreamer_steps,
+                updates=args.dreamer_updates,
+                threads=args.threads,
+                bf16=precision == "bf16",
+            )
+            report.setdefault("dreamerv3", []).append(dreamer)
+            print(
+                f"DreamerV3-lite {args.dreamer_preset} {precision}: "
+                f"{dreamer['train_env_steps_per_s']:.2f} env steps/s in training, "
+                f"{dreamer['update_ms']:.0f} ms per update, "
+                f"{dreamer['gflop_per_update']:.1f} GFLOP per update, "
+                f"{100 * dreamer['matmul_efficiency']:.0f}% of the GEMM roofline",
+                flush=True,
+            )
     if args.out:
         with open(args.out, "w") as f:
-            json.dump(
-                {"threads": args.threads, "steps": args.steps, "rows": rows, **provenance()},
-                f,
-                indent=1,
-            )
+            json.dump({**report, **provenance()}, f, indent=1)
 
 
 if __name__ == "__main__":

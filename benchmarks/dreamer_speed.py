@@ -8,10 +8,11 @@ updates are timed. FLOPs per update are counted from the architecture as it runs
 nn.Linear call of one update contributes 2·rows·in·out for its forward pass, plus as much again
 for the input gradient and for the weight gradient wherever the backward pass computes them
 (elementwise ops, LayerNorm and the GRU gates are not counted). The reference is the same
-matmuls run bare: each recorded (rows, in, out) GEMM is timed in this process with torch.mm,
-so "matmul efficiency" = (time the update's GEMMs alone would take) / (time of the update) —
-the share of the achievable matmul throughput for these shapes that the update reaches.
-Backward GEMMs are timed with their forward shape (same FLOPs, transposed operands).
+matmuls run bare (`roofline.gemm_seconds`: each recorded (rows, in, out) GEMM timed in this
+process with torch.mm), so "matmul efficiency" = (time the update's GEMMs alone would take) /
+(time of the update) — the share of the achievable matmul throughput for these shapes that the
+update reaches.
+`benchmarks/agent_speed.py` calls `measure` for its DreamerV3-lite rows.
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ from torch import nn
 
 import hwm_envs  # noqa: F401  (registers the ids)
 from hwm_agents.dreamer import DreamerV3
+
+from roofline import flops, gemm_seconds
 
 RESULTS = Path(__file__).parent / "results" / "dreamer_speed.json"
 
@@ -92,17 +95,82 @@ def count_matmuls(agent: DreamerV3) -> Iterator[Counter]:
         del agent._world_model_loss, agent._behavior_losses  # back to the class methods
 
 
-def gemm_seconds(rows: int, inner: int, cols: int, repeats: int) -> float:
-    """Median time of one (rows × inner) @ (inner × cols) float32 matmul."""
-    a, b = torch.randn(rows, inner), torch.randn(inner, cols)
-    out = torch.empty(rows, cols)
-    torch.mm(a, b, out=out)
+def measure(
+    preset: str = "small",
+    steps: int = 64,
+    updates: int = 5,
+    threads: int = 1,
+    device: str = "cpu",
+    bf16: bool = False,
+) -> dict:
+    """Train `steps` env steps after the random prefill, then time `updates` bare updates and
+    the same update's GEMMs alone; returns the report (rates, ms, GFLOP, roofline fraction)."""
+    torch.set_num_threads(threads)
+    env = gym.make("HWM-Walk-v0")
+    agent = DreamerV3(env, preset=preset, device=device, bf16=bf16, threads=threads)
+    cfg = agent.cfg
+    start = time.perf_counter()
+    agent.learn(cfg.prefill_steps)
+    prefill_s = time.perf_counter() - start
+
+    updates_before = agent.num_updates
+    start = time.perf_counter()
+    agent.learn(cfg.prefill_steps + steps)
+    train_s = time.perf_counter() - start
+    train_updates = agent.num_updates - updates_before
+
+    agent.update()  # warm
     times = []
-    for _ in range(repeats):
+    for _ in range(updates):
         start = time.perf_counter()
-        torch.mm(a, b, out=out)
+        agent.update()
+        if agent.device.type == "cuda":
+            torch.cuda.synchronize()
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    update_s = statistics.median(times)
+
+    with count_matmuls(agent) as shapes:
+        agent.update()
+    total = flops(shapes)
+    dtype = torch.bfloat16 if bf16 else torch.float32
+    gemm_s = gemm_seconds(shapes, dtype) if agent.device.type == "cpu" else float("nan")
+
+    params = sum(
+        p.numel() for m in (agent.model, agent.actor, agent.critic) for p in m.parameters()
+    )
+    env.close()
+    return {
+        "env": "HWM-Walk-v0",
+        "preset": cfg.preset,
+        "config": {
+            "deter": cfg.deter,
+            "units": cfg.units,
+            "latents": f"{cfg.stoch}x{cfg.classes}",
+            "layers": cfg.layers,
+            "batch": f"{cfg.batch_size}x{cfg.seq_len}",
+            "imag_starts": cfg.imag_starts,
+            "imag_horizon": cfg.imag_horizon,
+            "train_ratio": cfg.train_ratio,
+            "updates_per_env_step": agent.updates_per_step,
+            "bf16": cfg.bf16,
+        },
+        "params_millions": params / 1e6,
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
+        f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
+        f"device {agent.device}",
+        "steps": steps,
+        "prefill_env_steps_per_s": cfg.prefill_steps / prefill_s,
+        "train_env_steps_per_s": steps / train_s,
+        "train_updates": train_updates,
+        "update_ms": 1000 * update_s,
+        "update_ms_all": [1000 * t for t in times],
+        "gflop_per_update": total / 1e9,
+        "achieved_gflops": total / update_s / 1e9,
+        "gemm_only_ms": 1000 * gemm_s,
+        "gemm_gflops": total / gemm_s / 1e9 if gemm_s == gemm_s else float("nan"),
+        "matmul_efficiency": gemm_s / update_s,
+        "hours_per_100k_env_steps": 1e5 / (steps / train_s) / 3600,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -121,88 +189,27 @@ def main(argv: list[str] | None = None) -> int:
         help="write the results as JSON (default: results/dreamer_speed.json)",
     )
     args = parser.parse_args(argv)
-    torch.set_num_threads(args.threads)
-
-    env = gym.make("HWM-Walk-v0")
-    agent = DreamerV3(
-        env, preset=args.preset, device=args.device, bf16=args.bf16, threads=args.threads
-    )
-    cfg = agent.cfg
-    start = time.perf_counter()
-    agent.learn(cfg.prefill_steps)
-    prefill_s = time.perf_counter() - start
-
-    updates_before = agent.num_updates
-    start = time.perf_counter()
-    agent.learn(cfg.prefill_steps + args.steps)
-    train_s = time.perf_counter() - start
-    train_updates = agent.num_updates - updates_before
-
-    agent.update()  # warm
-    times = []
-    for _ in range(args.updates):
-        start = time.perf_counter()
-        agent.update()
-        if agent.device.type == "cuda":
-            torch.cuda.synchronize()
-        times.append(time.perf_counter() - start)
-    update_s = statistics.median(times)
-
-    with count_matmuls(agent) as shapes:
-        agent.update()
-    flops = sum(2 * r * i * o * n for (r, i, o), n in shapes.items())
-    gemm_s = (
-        sum(n * gemm_seconds(r, i, o, repeats=7) for (r, i, o), n in shapes.items())
-        if agent.device.type == "cpu"
-        else float("nan")
-    )
-
-    params = sum(
-        p.numel() for m in (agent.model, agent.actor, agent.critic) for p in m.parameters()
-    )
-    report = {
-        "env": "HWM-Walk-v0",
-        "preset": cfg.preset,
-        "config": {
-            "deter": cfg.deter,
-            "units": cfg.units,
-            "latents": f"{cfg.stoch}x{cfg.classes}",
-            "layers": cfg.layers,
-            "batch": f"{cfg.batch_size}x{cfg.seq_len}",
-            "imag_starts": cfg.imag_starts,
-            "imag_horizon": cfg.imag_horizon,
-            "train_ratio": cfg.train_ratio,
-            "bf16": cfg.bf16,
-        },
-        "params_millions": params / 1e6,
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
-        f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
-        f"device {agent.device}",
-        "prefill_env_steps_per_s": cfg.prefill_steps / prefill_s,
-        "train_env_steps_per_s": args.steps / train_s,
-        "train_updates": train_updates,
-        "update_ms": 1000 * update_s,
-        "update_ms_all": [1000 * t for t in times],
-        "gflop_per_update": flops / 1e9,
-        "achieved_gflops": flops / update_s / 1e9,
-        "gemm_only_ms": 1000 * gemm_s,
-        "gemm_gflops": flops / gemm_s / 1e9 if gemm_s == gemm_s else float("nan"),
-        "matmul_efficiency": gemm_s / update_s,
-        "hours_per_100k_env_steps": 1e5 / (args.steps / train_s) / 3600,
-    }
+    for name in ("steps", "updates", "threads"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name} must be >= 1")
+    report = measure(args.preset, args.steps, args.updates, args.threads, args.device, args.bf16)
+    cfg = report["config"]
     rows = [
         (
             "preset",
-            f"{cfg.preset} ({params / 1e6:.2f}M params, deter {cfg.deter}, "
-            f"units {cfg.units}, {cfg.stoch}x{cfg.classes} latents)",
+            f"{report['preset']} ({report['params_millions']:.2f}M params, deter {cfg['deter']}, "
+            f"units {cfg['units']}, {cfg['latents']} latents)",
         ),
-        ("train_ratio", f"{cfg.train_ratio:g} ({agent.updates_per_step:.3g} updates / env step)"),
+        (
+            "train_ratio",
+            f"{cfg['train_ratio']:g} ({cfg['updates_per_env_step']:.3g} updates / env step)",
+        ),
         ("machine", report["machine"]),
         ("prefill (random) env steps/s", f"{report['prefill_env_steps_per_s']:.0f}"),
         (
             "training env steps/s",
             f"{report['train_env_steps_per_s']:.2f} "
-            f"({train_updates} updates in {args.steps} steps)",
+            f"({report['train_updates']} updates in {args.steps} steps)",
         ),
         ("ms per update", f"{report['update_ms']:.0f} (median of {args.updates})"),
         ("GFLOP per update", f"{report['gflop_per_update']:.1f}"),
