@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -85,3 +86,50 @@ def test_reference_runs_script_refuses_an_unknown_lane(tmp_path):
     )
     assert result.returncode == 2 and "unknown lane 'nope'" in result.stderr
     assert not list(tmp_path.iterdir())  # nothing was started
+
+
+def _load_tool(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_submission_size_counts_a_replaced_binary_twice_and_fails_over_the_margin(
+    tmp_path, monkeypatch, capsys
+):
+    repo = tmp_path / "repo"
+    repo.mkdir()
+    _git(repo, "init", "-q", "-b", "main")
+    _git(repo, "config", "user.email", "t@t")
+    _git(repo, "config", "user.name", "t")
+    (repo / "README").write_text("base\n")
+    _git(repo, "add", ".")
+    _git(repo, "commit", "-qm", "base")
+    base = _git(repo, "rev-parse", "HEAD").strip()
+    rng = np.random.default_rng(0)
+    blob = repo / "checkpoint.safetensors"
+    for _ in range(2):  # added, then replaced: forward 1 MiB + (reverse 1 MiB + forward 1 MiB)
+        blob.write_bytes(rng.bytes(1 << 20))
+        _git(repo, "add", "-f", blob.name)
+        _git(repo, "commit", "-qm", "checkpoint")
+    (repo / "notes.txt").write_text("staged\n")
+    _git(repo, "add", "notes.txt")
+    tool = _load_tool("submission_size")
+    monkeypatch.chdir(repo)
+    assert tool.session_base() == base  # the reflog's oldest entry of main
+    assert tool.main([]) == 0
+    out = capsys.readouterr().out
+    assert "staged" in out
+    text = tool.diff_bytes(f"{base}..HEAD")
+    commits = sum(
+        tool.diff_bytes(f"{c}^!") for c in _git(repo, "rev-list", f"{base}..HEAD").split()
+    )
+    # base85 of deflated random bytes: ~1.25 bytes of text per byte; three MiB in all
+    assert 3.4 * tool.MIB < commits < 4.4 * tool.MIB
+    assert commits > 1.6 * text  # the range diff alone would hide the replaced bytes
+    monkeypatch.setattr(tool, "DIFF_LIMIT", 4 * tool.MIB)
+    assert tool.main([base, "--margin", "0.8"]) == 1
+    assert "OVER 80% of a limit" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        tool.main(["not-a-commit"])

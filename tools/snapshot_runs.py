@@ -7,7 +7,8 @@ checkpoint at any moment (tensors first, then the JSON that vouches for them), s
 the pair aside, checks the copy's sha256 against the copy's record (retrying when a write came
 in between), and writes exactly the verified bytes into the index (`git hash-object -w` +
 `git update-index --cacheinfo`). The job's CSVs and result.json are staged with it. Nothing is
-committed: review with `git status`, then `git commit`.
+committed: review with `git status`, check `python tools/submission_size.py` (a stop's commits
+must stay under the submission limits), then `git commit`.
 
 Usage: python tools/snapshot_runs.py [ROOT ...]   (default: zoo/results/reference)
 """
