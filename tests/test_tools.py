@@ -133,3 +133,48 @@ def test_submission_size_counts_a_replaced_binary_twice_and_fails_over_the_margi
     assert "OVER 80% of a limit" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         tool.main(["not-a-commit"])
+
+
+def test_door_probe_holds_the_latch_open_only_when_asked_and_validates_its_inputs(capsys):
+    import gymnasium as gym
+
+    import hwm_envs  # noqa: F401
+
+    probe = _load_tool("door_probe")
+    env = gym.make("HWM-Door-v0")
+    hinge = env.unwrapped.task._door_v
+
+    class Push:  # the keyframe's targets, and a steady 80 N·m on the door hinge
+        def act(self, parts):
+            env.unwrapped.data.qfrc_applied[hinge] = 80.0
+            return np.zeros(19, dtype=np.float32)
+
+    unlatched = probe.episode(env, Push(), 0, 60, None, unlatched=True)
+    latched = probe.episode(env, Push(), 0, 60, None, unlatched=False)  # restored after that
+    assert latched["max_door_angle"] < 0.05 and unlatched["max_door_angle"] > 0.3
+    assert latched["length"] == 60 and set(latched["steps_held"]) >= {"door_open", "upright"}
+    assert (
+        probe.main(
+            [
+                "--expert",
+                "reach",
+                "--goal-offset",
+                "0.1,0,0",
+                "--steps",
+                "3",
+                "--episodes",
+                "1",
+                "--json",
+            ]
+        )
+        == 0
+    )
+    report = json.loads(capsys.readouterr().out)
+    assert report["goal_offset"] == pytest.approx([0.1, 0, 0]) and report["mean"]["length"] == 3
+    for bad in (
+        ["--expert", "walk", "--goal-offset", "0,0,0"],
+        ["--expert", "reach", "--goal-offset", "0,nan,0"],
+        ["--expert", "walk", "--episodes", "0"],
+    ):
+        with pytest.raises(SystemExit):
+            probe.main(bad)
