@@ -153,6 +153,15 @@ def test_door_probe_holds_the_latch_open_only_when_asked_and_validates_its_input
     latched = probe.episode(env, Push(), 0, 60, None, unlatched=False)  # restored after that
     assert latched["max_door_angle"] < 0.05 and unlatched["max_door_angle"] > 0.3
     assert latched["length"] == 60 and set(latched["steps_held"]) >= {"door_open", "upright"}
+    assert "switched_at" not in latched
+
+    class Still:  # hands the door back to its spring
+        def act(self, parts):
+            env.unwrapped.data.qfrc_applied[hinge] = 0.0
+            return np.zeros(19, dtype=np.float32)
+
+    handed = probe.episode(env, Push(), 0, 60, None, unlatched=True, then=Still(), when="door_open")
+    assert 0 < handed["switched_at"] < 60 and handed["steps_held"]["door_open"] < 60
     assert (
         probe.main(
             [

@@ -8,8 +8,10 @@ Two questions it answers:
   press the lever). Does the hand press the lever past the latch angle?
 - `--expert walk --unlatched`: the walk expert with the latch held open all episode (as if a
   press skill had worked). Does walking into the door push it open and carry the robot through?
+- `--then walk [--when passed_door]`: hand over to a second expert once a door predicate first
+  holds (a two-step plan, scripted): can the robot go on after bursting through?
 
-    python tools/door_probe.py --expert walk --unlatched [--episodes 3] [--steps 1000] [--json]
+    python tools/door_probe.py --expert run --unlatched [--then walk] [--episodes 3] [--json]
 
 Prints one line per episode (return, length, peak door and handle angles, closest hand-grip
 distance, steps each predicate held) and their mean; `--json` prints the same as JSON.
@@ -59,6 +61,9 @@ def episode(
     steps: int,
     goal_offset: np.ndarray | None,
     unlatched: bool,
+    *,
+    then: Any = None,
+    when: str = "passed_door",
 ) -> dict[str, Any]:
     env.unwrapped.task.__dict__.pop("before_step", None)  # the door's own latch logic again
     obs, _ = env.reset(seed=seed)
@@ -68,7 +73,10 @@ def episode(
     layout = base.obs_layout
     total, length, door, handle, nearest = 0.0, 0, 0.0, 0.0, np.inf
     held: dict[str, int] = {}
+    switched_at = None
     for _ in range(steps):
+        if then is not None and switched_at is None and base.predicates()[when]:
+            expert, switched_at = then, length
         parts = {part: obs[layout[part]] for part in layout}
         if goal_offset is not None:
             parts["goal_rel"] = parts["handle_rel"] + goal_offset
@@ -89,6 +97,7 @@ def episode(
         "max_handle_angle": round(handle, 3),
         "closest_left_hand_m": round(nearest, 3),
         "steps_held": held,
+        **({} if then is None else {"switched_at": switched_at}),
     }
 
 
@@ -103,6 +112,14 @@ def main(argv: list[str] | None = None) -> int:
         help="feed the expert goal_rel = handle_rel + this (reach only)",
     )
     parser.add_argument("--unlatched", action="store_true", help="hold the latch open")
+    parser.add_argument("--then", choices=names, help="the expert to hand over to")
+    predicates = ("near_handle", "handle_turned", "door_open", "passed_door")
+    parser.add_argument(
+        "--when",
+        choices=predicates,
+        default="passed_door",
+        help="hand over when this first holds (default passed_door)",
+    )
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--steps", type=int, default=1000, help="at most this many per episode")
     parser.add_argument("--json", action="store_true")
@@ -110,11 +127,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1 or args.steps < 1:
         parser.error("--episodes and --steps must be >= 1")
     expert = load_expert(args.expert)
+    then = None if args.then is None else load_expert(args.then)
+    if then is not None and "goal_rel" in then.obs_parts:
+        parser.error("--then takes an expert that reads no goal (not reach)")
     if args.goal_offset is not None and "goal_rel" not in expert.obs_parts:
         parser.error(f"--goal-offset needs an expert that reads goal_rel; {args.expert} does not")
     env = gym.make("HWM-Door-v0")
     rows = [
-        episode(env, expert, SEED + k, args.steps, args.goal_offset, args.unlatched)
+        episode(
+            env,
+            expert,
+            SEED + k,
+            args.steps,
+            args.goal_offset,
+            args.unlatched,
+            then=then,
+            when=args.when,
+        )
         for k in range(args.episodes)
     ]
     env.close()
@@ -125,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     setting = {
         "expert": args.expert,
         "unlatched": args.unlatched,
+        **({} if then is None else {"then": args.then, "when": args.when}),
         "goal_offset": None if args.goal_offset is None else args.goal_offset.tolist(),
         "episodes": args.episodes,
         "steps": args.steps,
