@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 
@@ -95,6 +96,7 @@ class _Cfg:
     flag: bool = False
     hidden: tuple[int, ...] = (4, 4)
     optional: int | None = None
+    weights: dict[str, float] = dataclasses.field(default_factory=dict)
 
 
 def test_config_validation_names_the_key():
@@ -108,6 +110,11 @@ def test_config_validation_names_the_key():
     with pytest.raises(ConfigError, match="'optional'"):
         from_dict(_Cfg, {"optional": "x"})
     assert from_dict(_Cfg, {"optional": None}).optional is None
+    assert from_dict(_Cfg, {"weights": {"a": 1}}).weights == {"a": 1.0}  # int widened
+    with pytest.raises(ConfigError, match="'weights': expected a mapping"):
+        from_dict(_Cfg, {"weights": [1.0]})
+    with pytest.raises(ConfigError, match=r"'weights\.a': expected a number"):
+        from_dict(_Cfg, {"weights": {"a": "heavy"}})
 
 
 def test_yaml_and_overrides(tmp_path):

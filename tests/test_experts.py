@@ -250,3 +250,47 @@ def test_warm_start_copies_an_expert_into_ppo_with_its_action_scale():
             policy_kwargs={"net_arch": [32]},
         )
         warm_start(small, venv, recipe)
+
+
+def test_warm_start_maps_parts_and_zeroes_the_inputs_the_expert_never_read():
+    """press starts as reach fed the handle: goal_rel's weights read handle_rel, the door's four
+    values start at zero weight, so the first policy acts exactly as reach bound to the handle."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from hwm_agents.experts.train import export_policy, input_columns, warm_start
+
+    reach = load_expert("reach")
+    recipe = ExpertRecipe(
+        env_id="HWM-Door-v0",
+        action_scale=0.5,
+        init_from="reach",
+        init_parts={"handle_rel": "goal_rel"},
+        env_kwargs={"handle_weight": 2.0, "door_open_weight": 0.0},
+    )
+    env = make_training_env(recipe, shaped=False)
+    assert env.unwrapped.task.handle_weight == 2.0  # env_kwargs reach the task
+    venv = VecNormalize(DummyVecEnv([lambda: make_training_env(recipe)]))
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=64,
+        batch_size=64,
+        device="cpu",
+        policy_kwargs={"net_arch": [256, 256]},
+    )
+    warm_start(model, venv, recipe)
+    started = export_policy(model, venv, "press", recipe)
+    assert started.obs_parts == ("proprio", "door", "handle_rel")
+    assert started.meta["env_kwargs"] == {"handle_weight": 2.0, "door_open_weight": 0.0}
+    layout = env.unwrapped.obs_layout
+    obs = np.stack([env.reset(seed=k)[0] for k in range(4)])
+    obs[:, layout["door"]] = np.random.default_rng(0).normal(size=(4, 4))  # ignored at first
+    bound = {"proprio": obs[:, layout["proprio"]], "goal_rel": obs[:, layout["handle_rel"]]}
+    np.testing.assert_allclose(started.act(obs, layout), reach.act(bound), atol=1e-5)
+    # an expert part that nothing feeds, and a mapping to a part the env lacks, are refused
+    door_layout = {k: (s.start, s.stop) for k, s in layout.items()}
+    with pytest.raises(ValueError, match="no part of this env feeds"):
+        input_columns(reach, door_layout, {})
+    with pytest.raises(ValueError, match="not parts of this env"):
+        input_columns(reach, door_layout, {"goal": "goal_rel"})

@@ -45,6 +45,14 @@ def _coerce(key: str, value: Any, annotation: Any) -> Any:
                 f"config key {key!r}: {value!r} is not one of {typing.get_args(annotation)}"
             )
         return value
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"config key {key!r}: expected a mapping, got {value!r}")
+        key_type, value_type = typing.get_args(annotation) or (str, Any)
+        return {
+            _coerce(key, k, key_type): _coerce(f"{key}.{k}", v, value_type)
+            for k, v in value.items()
+        }
     if origin in (tuple, list):
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"config key {key!r}: expected a list, got {value!r}")

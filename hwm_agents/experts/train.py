@@ -16,7 +16,7 @@ import csv
 import os
 import shutil
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -87,6 +87,10 @@ class ExpertRecipe:
     eval_episodes: int = 5
     seed: int = 0
     init_from: str | None = None  # a library expert whose policy and obs statistics start it
+    # this env's observation part -> the init_from expert's part it reads in its place
+    # (press: {handle_rel: goal_rel}); parts of the same name map by themselves
+    init_parts: dict[str, str] = field(default_factory=dict)
+    env_kwargs: dict[str, Any] = field(default_factory=dict)  # gym.make kwargs: reward weights
 
     def __post_init__(self) -> None:
         if self.env_id not in hwm_envs.ENV_IDS:
@@ -111,7 +115,7 @@ def recipe_path(name: str) -> Path:
 
 
 def make_training_env(recipe: ExpertRecipe, shaped: bool = True) -> gym.Env:
-    env = gym.make(recipe.env_id)
+    env = gym.make(recipe.env_id, **recipe.env_kwargs)
     if recipe.handle_goal_fraction:
         env = MixedGoals(env, recipe.handle_goal_fraction)
     env = ScaledActions(env, recipe.action_scale)
@@ -137,38 +141,81 @@ class _Thunk:
         return make_training_env(self.recipe)
 
 
+def input_columns(
+    expert: ExpertPolicy, layout: dict[str, tuple[int, int]], init_parts: dict[str, str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Where each of `expert`'s input values sits in an env observation of `layout`: (env
+    columns, expert columns). An env part reads the expert part `init_parts` names for it, or
+    the part of its own name; an expert part that no env part feeds is an error."""
+    starts = np.cumsum([0, *(expert.part_sizes[p] for p in expert.obs_parts)])
+    source = {p: (int(starts[i]), int(starts[i + 1])) for i, p in enumerate(expert.obs_parts)}
+    unknown = sorted(set(init_parts) - set(layout))
+    if unknown:
+        raise ValueError(f"init_parts names {unknown}, not parts of this env ({sorted(layout)})")
+    env_cols, expert_cols, fed = [], [], set()
+    for part, (start, stop) in layout.items():
+        src = init_parts.get(part, part)
+        if src not in source:
+            continue
+        a, b = source[src]
+        if b - a != stop - start:
+            raise ValueError(
+                f"init_parts: env part {part!r} has {stop - start} values, "
+                f"the expert's {src!r} {b - a}"
+            )
+        env_cols.extend(range(start, stop))
+        expert_cols.extend(range(a, b))
+        fed.add(src)
+    missing = [p for p in expert.obs_parts if p not in fed]
+    if missing:
+        raise ValueError(
+            f"expert {expert.name!r} reads {missing}, which no part of this env feeds "
+            f"(map one with init_parts, e.g. {{handle_rel: goal_rel}})"
+        )
+    return np.asarray(env_cols), np.asarray(expert_cols)
+
+
 def warm_start(model: Any, venv: Any, recipe: ExpertRecipe) -> None:
     """Start PPO's policy from library expert `recipe.init_from` (a curriculum: run from walk).
 
     The mean network, log-std and observation statistics are copied; the value network starts
     fresh (the reward differs). The output layer is rescaled by the ratio of the action scales,
-    so the warm-started policy acts as the expert did wherever its output is unclipped.
+    so the warm-started policy acts as the expert did wherever its output is unclipped. On an
+    env with more observation parts than the expert reads (press from reach: the door's state),
+    the extra inputs start with zero weights and unit statistics, so the first policy is the
+    expert's exactly and learns to use them.
     """
     from hwm_agents.experts.library import load_expert
 
     expert = load_expert(recipe.init_from)
     linears = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
     targets = [*linears, model.policy.action_net]
-    if [tuple(m.weight.shape) for m in targets] != [tuple(w.shape) for w, _ in expert.layers]:
+    ours = [tuple(m.weight.shape) for m in targets]
+    theirs = [tuple(w.shape) for w, _ in expert.layers]
+    if ours[1:] != theirs[1:] or ours[0][0] != theirs[0][0]:
         raise ValueError(
-            f"init_from={recipe.init_from!r}: its network "
-            f"{[tuple(w.shape) for w, _ in expert.layers]} does not match this "
-            f"recipe's {[tuple(m.weight.shape) for m in targets]}"
+            f"init_from={recipe.init_from!r}: its network {theirs} does not match this "
+            f"recipe's {ours} (beyond the input width)"
         )
-    if expert.obs_dim != venv.observation_space.shape[0]:
-        raise ValueError(
-            f"init_from={recipe.init_from!r} reads {expert.obs_dim} observation "
-            f"values; {recipe.env_id} has {venv.observation_space.shape[0]}"
-        )
+    env_cols, expert_cols = input_columns(
+        expert, obs_layout_of(recipe.env_id), dict(recipe.init_parts)
+    )
+    obs_dim = venv.observation_space.shape[0]
     ratio = expert.action_scale / recipe.action_scale
     with torch.no_grad():
         for i, (module, (w, b)) in enumerate(zip(targets, expert.layers, strict=True)):
             last = i == len(targets) - 1
+            if i == 0:
+                first = torch.zeros(w.shape[0], obs_dim)
+                first[:, env_cols] = w[:, expert_cols]
+                w = first
             module.weight.copy_(w * ratio if last else w)
             module.bias.copy_(b * ratio if last else b)
         model.policy.log_std.copy_(expert.log_std + float(np.log(ratio)))
-    venv.obs_rms.mean = expert.obs_mean.numpy().astype(np.float64)
-    venv.obs_rms.var = expert.obs_var.numpy().astype(np.float64)
+    mean, var = np.zeros(obs_dim), np.ones(obs_dim)
+    mean[env_cols] = expert.obs_mean.numpy()[expert_cols]
+    var[env_cols] = expert.obs_var.numpy()[expert_cols]
+    venv.obs_rms.mean, venv.obs_rms.var = mean, var
     venv.obs_rms.count = 1e5  # trusted statistics: adapt slowly to the new task's states
 
 
@@ -209,6 +256,7 @@ def _model_card(name: str, recipe: ExpertRecipe, layout: dict[str, tuple[int, in
         "activation": "tanh",
         "obs_clip": OBS_CLIP,
         "action_scale": recipe.action_scale,
+        **({"env_kwargs": dict(recipe.env_kwargs)} if recipe.env_kwargs else {}),
     }
 
 
@@ -332,7 +380,9 @@ def _train_expert(
             chunk = min(recipe.chunk_steps, recipe.steps - model.num_timesteps)
             model.learn(chunk, reset_num_timesteps=False)
             policy = export_policy(model, venv, name, recipe)
-            result = evaluate_expert(policy, recipe.env_id, recipe.eval_episodes)
+            result = evaluate_expert(
+                policy, recipe.env_id, recipe.eval_episodes, **recipe.env_kwargs
+            )
             wall += time.time() - start
             episodes = list(model.ep_info_buffer)
             row = (
@@ -371,7 +421,11 @@ def _training_record(recipe: ExpertRecipe, model: Any, wall: float, result: Eval
             "wall_s": round(wall, 1),
             **provenance(),
         },
-        "training_eval": {**result.summary(), "seed": EVAL_SEED, "reward": "unshaped HWM"},
+        "training_eval": {
+            **result.summary(),
+            "seed": EVAL_SEED,
+            "reward": "unshaped HWM" + (f" with {recipe.env_kwargs}" if recipe.env_kwargs else ""),
+        },
     }
 
 

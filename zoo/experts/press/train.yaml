@@ -1,0 +1,29 @@
+# hwm-zoo train-expert press — SB3 PPO recipe (keys: hwm_agents.experts.train.ExpertRecipe)
+# The skill no other expert has (tools/door_probe.py: reach fed the handle turns the lever at
+# most 0.32 of the 0.75 rad the latch needs): press the door's lever down past the latch with
+# the left hand and hold it, standing. Trained on HWM-Door with the door's own reward terms
+# reweighted toward the lever (env_kwargs: no door-opening or passage terms), starting from the
+# reach expert with the handle fed as its goal (init_parts), so the first policy already
+# reaches for the grip.
+env_id: HWM-Door-v0
+env_kwargs:
+  stand_weight: 0.5      # standing · upright · small_control
+  handle_weight: 2.0     # tol(q_h, (0.75, 2), margin 0.75, linear): 0.1 at rest, 1 past the latch
+  proximity_weight: 1.0  # tol(hand-grip distance, (0, 0.25), margin 1, linear)
+  door_open_weight: 0.0
+  passage_weight: 0.0
+init_from: reach
+init_parts: {handle_rel: goal_rel}
+steps: 2000000
+envs: 8
+action_scale: 0.5        # reach's
+alive_bonus: 0.5
+posture_penalty: 0.01
+min_pelvis: 0.6
+n_steps: 512
+batch_size: 1024
+epochs: 10
+learning_rate: 0.0001    # fine-tuning a trained policy
+hidden: [256, 256]
+chunk_steps: 200000
+eval_episodes: 5
