@@ -181,6 +181,8 @@ def test_door_probe_holds_the_latch_open_only_when_asked_and_validates_its_input
     report = json.loads(capsys.readouterr().out)
     assert report["goal_offset"] == pytest.approx([0.1, 0, 0]) and report["mean"]["length"] == 3
     for bad in (
+        ["--policy", "no/such/checkpoint"],
+        ["--expert", "walk", "--policy", "x"],
         ["--expert", "walk", "--goal-offset", "0,0,0"],
         ["--expert", "reach", "--goal-offset", "0,nan,0"],
         ["--expert", "walk", "--episodes", "0"],

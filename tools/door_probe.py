@@ -12,6 +12,7 @@ Two questions it answers:
   holds (a two-step plan, scripted): can the robot go on after bursting through?
 
     python tools/door_probe.py --expert run --unlatched [--then walk] [--episodes 3] [--json]
+    python tools/door_probe.py --policy runs/experts/press/best   # a trained, unpublished one
 
 Prints one line per episode (return, length, peak door and handle angles, closest hand-grip
 distance, steps each predicate held) and their mean; `--json` prints the same as JSON.
@@ -27,7 +28,10 @@ import gymnasium as gym
 import numpy as np
 
 import hwm_envs  # noqa: F401
+from hwm_agents.common.checkpoint import CheckpointError, load_checkpoint
 from hwm_agents.experts import library_cards, load_expert
+from hwm_agents.experts.library import check_compatible
+from hwm_agents.experts.policy import ExpertPolicy
 
 SEED = 40_000  # episodes never share seeds with training or the leaderboard's evaluation
 
@@ -104,7 +108,9 @@ def episode(
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     names = sorted(card.name for card in library_cards())
-    parser.add_argument("--expert", required=True, choices=names)
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--expert", choices=names)
+    which.add_argument("--policy", help="an expert checkpoint outside the library (PATH.json)")
     parser.add_argument(
         "--goal-offset",
         type=offset,
@@ -126,13 +132,21 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.steps < 1:
         parser.error("--episodes and --steps must be >= 1")
-    expert = load_expert(args.expert)
+    env = gym.make("HWM-Door-v0")
+    if args.policy:  # verified against its sha256, never unpickled
+        try:
+            tensors, card = load_checkpoint(args.policy)
+            check_compatible(card, env.unwrapped.obs_layout)
+        except (CheckpointError, KeyError, ValueError) as error:
+            parser.error(f"--policy {args.policy}: {error}")
+        expert = ExpertPolicy.from_tensors(card.get("name", "policy"), tensors, card)
+    else:
+        expert = load_expert(args.expert)
     then = None if args.then is None else load_expert(args.then)
     if then is not None and "goal_rel" in then.obs_parts:
         parser.error("--then takes an expert that reads no goal (not reach)")
     if args.goal_offset is not None and "goal_rel" not in expert.obs_parts:
-        parser.error(f"--goal-offset needs an expert that reads goal_rel; {args.expert} does not")
-    env = gym.make("HWM-Door-v0")
+        parser.error(f"--goal-offset needs an expert that reads goal_rel; {expert.name} does not")
     rows = [
         episode(
             env,
@@ -152,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         for key in ("return", "length", "max_door_angle", "max_handle_angle", "closest_left_hand_m")
     }
     setting = {
-        "expert": args.expert,
+        "expert": args.expert or args.policy,
         "unlatched": args.unlatched,
         **({} if then is None else {"then": args.then, "when": args.when}),
         "goal_offset": None if args.goal_offset is None else args.goal_offset.tolist(),
