@@ -5,6 +5,8 @@
 # reweighted toward the lever (env_kwargs: no door-opening or passage terms), starting from the
 # reach expert with the handle fed as its goal (init_parts), so the first policy already
 # reaches for the grip.
+# Not shipped (no card): stopped after 802,816 steps, it holds the hand at the grip but turns the
+# lever at most 0.15 rad (zoo/results/experts/press_attempt/; README, "A fifth skill, press").
 env_id: HWM-Door-v0
 env_kwargs:
   stand_weight: 0.5      # standing · upright · small_control
