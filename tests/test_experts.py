@@ -211,8 +211,21 @@ def test_reach_training_goals_cover_the_door_handle():
         assert np.abs(obs[layout["goal_rel"]]).max() < 1.0  # the observation shows the new goal
 
 
-def test_warm_start_copies_an_expert_into_ppo_with_its_action_scale():
+def _small_ppo(venv, net_arch: list[int]):
+    """A PPO learner on `venv` that warm_start can fill (nothing is trained)."""
     from stable_baselines3 import PPO
+
+    return PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=64,
+        batch_size=64,
+        device="cpu",
+        policy_kwargs={"net_arch": net_arch},
+    )
+
+
+def test_warm_start_copies_an_expert_into_ppo_with_its_action_scale():
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from hwm_agents.experts.train import export_policy, warm_start
@@ -221,14 +234,7 @@ def test_warm_start_copies_an_expert_into_ppo_with_its_action_scale():
         env_id="HWM-Run-v0", action_scale=0.6, hidden=(256, 256), init_from="walk"
     )
     venv = VecNormalize(DummyVecEnv([lambda: make_training_env(recipe)]))
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=64,
-        batch_size=64,
-        device="cpu",
-        policy_kwargs={"net_arch": [256, 256]},
-    )
+    model = _small_ppo(venv, [256, 256])
     warm_start(model, venv, recipe)
     started, walk = export_policy(model, venv, "run", recipe), load_expert("walk")
     env = gym.make("HWM-Run-v0")
@@ -241,21 +247,12 @@ def test_warm_start_copies_an_expert_into_ppo_with_its_action_scale():
     np.testing.assert_allclose(got[unclipped], expected[unclipped], atol=1e-5)
     assert np.all(np.abs(got[~unclipped]) >= 0.5 - 1e-4)  # clipped walk actions: at least as far
     with pytest.raises(ValueError, match="does not match"):
-        small = PPO(
-            "MlpPolicy",
-            venv,
-            n_steps=64,
-            batch_size=64,
-            device="cpu",
-            policy_kwargs={"net_arch": [32]},
-        )
-        warm_start(small, venv, recipe)
+        warm_start(_small_ppo(venv, [32]), venv, recipe)
 
 
 def test_warm_start_maps_parts_and_zeroes_the_inputs_the_expert_never_read():
     """press starts as reach fed the handle: goal_rel's weights read handle_rel, the door's four
     values start at zero weight, so the first policy acts exactly as reach bound to the handle."""
-    from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from hwm_agents.experts.train import export_policy, input_columns, warm_start
@@ -271,14 +268,7 @@ def test_warm_start_maps_parts_and_zeroes_the_inputs_the_expert_never_read():
     env = make_training_env(recipe, shaped=False)
     assert env.unwrapped.task.handle_weight == 2.0  # env_kwargs reach the task
     venv = VecNormalize(DummyVecEnv([lambda: make_training_env(recipe)]))
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=64,
-        batch_size=64,
-        device="cpu",
-        policy_kwargs={"net_arch": [256, 256]},
-    )
+    model = _small_ppo(venv, [256, 256])
     warm_start(model, venv, recipe)
     started = export_policy(model, venv, "press", recipe)
     assert started.obs_parts == ("proprio", "door", "handle_rel")
