@@ -106,6 +106,26 @@ def test_door_initial_reward_terms_match_humanoidbench_form():
     assert r == pytest.approx(expected, abs=1e-6)
 
 
+def test_door_proximity_height_moves_the_proximity_point_only():
+    """A pressing skill trains with the hand drawn above the grip; the near_handle predicate and
+    every other term keep measuring to the grip itself."""
+    env = gym.make("HWM-Door-v0", proximity_height=0.1)
+    env.reset(seed=0)
+    base = standing_state(env)
+    _, terms = base.current_reward()
+    above = base.data.site("handle_grip").xpos + np.array([0.0, 0.0, 0.1])
+    d = min(np.linalg.norm(base.data.site(f"{s}_hand").xpos - above) for s in ("left", "right"))
+    assert terms["proximity"] == pytest.approx(tolerance(d, (0, 0.25), 1.0, "linear"))
+    plain = gym.make("HWM-Door-v0")
+    plain.reset(seed=0)
+    plain_terms = standing_state(plain).current_reward()[1]
+    assert terms["proximity"] != pytest.approx(plain_terms["proximity"])
+    assert base.predicates() == standing_state(plain).predicates()
+    for bad in (0.6, float("nan")):
+        with pytest.raises(ValueError, match="proximity_height"):
+            gym.make("HWM-Door-v0", proximity_height=bad)
+
+
 @pytest.mark.parametrize("env_id", list(hwm_envs.ENV_IDS))
 def test_info_has_every_reward_term_and_success_at_episode_end(env_id):
     env = gym.make(env_id, max_episode_steps=5)

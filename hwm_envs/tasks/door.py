@@ -26,7 +26,9 @@ class Door(Task):
     - stand = standing * upright (upright margin 0.9, as HumanoidBench's door);
     - door_open = min(1, q_d |q_d|), q_d the door hinge angle in rad;
     - handle = tolerance(q_h, (latch_angle, 2), margin=latch_angle, linear), q_h the handle angle;
-    - proximity = tolerance(min hand-to-handle distance, (0, 0.25), margin=1, linear);
+    - proximity = tolerance(min hand-to-handle distance, (0, 0.25), margin=1, linear), measured
+      to a point `proximity_height` above the grip (default 0: the grip itself; a pressing skill
+      trains with the hand drawn above the lever, whence it can push it down);
     - passage = tolerance(imu_x, (1.2, inf), margin=1, linear, value_at_margin=0).
     The episode ends when the pelvis drops below `termination_height`.
     """
@@ -48,10 +50,14 @@ class Door(Task):
         termination_height: float = 0.58,
         door_open_angle: float = 0.8,
         near_handle_distance: float = 0.25,
+        proximity_height: float = 0.0,
     ) -> None:
         if not 0.0 < latch_angle < 1.4:
             raise ValueError(f"latch_angle must lie in (0, 1.4) rad, got {latch_angle}")
+        if not (np.isfinite(proximity_height) and abs(proximity_height) <= 0.5):
+            raise ValueError(f"proximity_height must lie in [-0.5, 0.5] m, got {proximity_height}")
         self.latch_angle = latch_angle
+        self.proximity_height = float(proximity_height)
         self.stand_weight = stand_weight
         self.door_open_weight = door_open_weight
         self.handle_weight = handle_weight
@@ -93,8 +99,10 @@ class Door(Task):
         elif self.door_angle(data) < 0.01:
             data.eq_active[self._latch] = 1
 
-    def _hand_distances(self, data: mujoco.MjData, robot: Robot) -> tuple[float, float]:
-        grip = data.site_xpos[self._grip]
+    def _hand_distances(
+        self, data: mujoco.MjData, robot: Robot, height: float = 0.0
+    ) -> tuple[float, float]:
+        grip = data.site_xpos[self._grip] + np.array([0.0, 0.0, height])
         return (
             float(np.linalg.norm(robot.hand_position(data, 0) - grip)),
             float(np.linalg.norm(robot.hand_position(data, 1) - grip)),
@@ -121,7 +129,7 @@ class Door(Task):
                 q_handle, bounds=(self.latch_angle, 2.0), margin=self.latch_angle, sigmoid="linear"
             ),
             "proximity": rewards.tolerance(
-                min(self._hand_distances(data, robot)),
+                min(self._hand_distances(data, robot, self.proximity_height)),
                 bounds=(0.0, 0.25),
                 margin=1.0,
                 sigmoid="linear",

@@ -5,13 +5,16 @@
 # reweighted toward the lever (env_kwargs: no door-opening or passage terms), starting from the
 # reach expert with the handle fed as its goal (init_parts), so the first policy already
 # reaches for the grip.
-# Not shipped (no card): stopped after 802,816 steps, it holds the hand at the grip but turns the
-# lever at most 0.15 rad (zoo/results/experts/press_attempt/; README, "A fifth skill, press").
+# Not shipped (no card). The first try (proximity to the grip itself, learning rate 1e-4) was
+# stopped after 802,816 steps: it held the hand at the grip but turned the lever at most 0.15 rad
+# (zoo/results/experts/press_attempt/; README, "A fifth skill, press"). This second one draws the
+# hand 8 cm above the grip (proximity_height), whence pushing down turns the lever.
 env_id: HWM-Door-v0
 env_kwargs:
   stand_weight: 0.5      # standing · upright · small_control
   handle_weight: 2.0     # tol(q_h, (0.75, 2), margin 0.75, linear): 0.1 at rest, 1 past the latch
   proximity_weight: 1.0  # tol(hand-grip distance, (0, 0.25), margin 1, linear)
+  proximity_height: 0.08 # ... measured to a point 8 cm above the grip (it moves with the lever)
   door_open_weight: 0.0
   passage_weight: 0.0
 init_from: reach
@@ -25,7 +28,7 @@ min_pelvis: 0.6
 n_steps: 512
 batch_size: 1024
 epochs: 10
-learning_rate: 0.0001    # fine-tuning a trained policy
+learning_rate: 0.0003
 hidden: [256, 256]
 chunk_steps: 200000
 eval_episodes: 5
