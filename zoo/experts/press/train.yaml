@@ -5,10 +5,11 @@
 # reweighted toward the lever (env_kwargs: no door-opening or passage terms), starting from the
 # reach expert with the handle fed as its goal (init_parts), so the first policy already
 # reaches for the grip.
-# Not shipped (no card). The first try (proximity to the grip itself, learning rate 1e-4) was
-# stopped after 802,816 steps: it held the hand at the grip but turned the lever at most 0.15 rad
-# (zoo/results/experts/press_attempt/; README, "A fifth skill, press"). This second one draws the
-# hand 8 cm above the grip (proximity_height), whence pushing down turns the lever.
+# Not in the library yet (no card). Try 1 (proximity to the grip itself, learning rate 1e-4),
+# stopped after 802,816 steps, held the hand at the grip but turned the lever at most 0.15 rad.
+# This recipe (try 2) draws the hand 8 cm above the grip (proximity_height), whence pushing down
+# turns the lever: at 2.0M steps it presses past the latch in 10 of 10 episodes (HWM-Door
+# return 363; zoo/results/experts/press_attempt/; README, "A fifth skill, press").
 env_id: HWM-Door-v0
 env_kwargs:
   stand_weight: 0.5      # standing · upright · small_control
