@@ -3,9 +3,9 @@
 A stop submits every commit since the landed main it started from, and is refused whole when
 their diffs, added up as text, pass 256 MiB, or when they pack to more than 512 MiB. Binary
 files count as git's `--binary` diff text (deflated, then base85), and a modified binary counts
-twice: once forward and once in reverse. A 30 MB checkpoint committed, replaced and committed
-again therefore costs ~75 MiB each time, so snapshot the runs once, at the end of a session,
-and check here before stopping. (A whole session's work was refused for this once.)
+twice: once forward and once in reverse (replacing a 28 MB checkpoint by a 33 MB one counted
+49 MiB). Snapshot the runs once, at the end of a session, and check here before stopping. (A
+whole session's work was refused for this once.)
 
     python tools/submission_size.py [BASE]   # BASE: default, the commit main was created from
 
