@@ -24,6 +24,14 @@ def _git(repo: Path, *args: str) -> str:
     ).stdout
 
 
+def _load_tool(name: str):
+    """A script of tools/ as a module (tools/ is not a package)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def _snapshot(repo: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.run(
@@ -61,11 +69,7 @@ def test_snapshot_stages_verified_checkpoints_of_unfinished_jobs_only(tmp_path):
 
 
 def test_snapshot_refuses_a_checkpoint_that_does_not_match_its_record(tmp_path, monkeypatch):
-    spec = importlib.util.spec_from_file_location(
-        "snapshot_runs", ROOT / "tools" / "snapshot_runs.py"
-    )
-    snapshot_runs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(snapshot_runs)
+    snapshot_runs = _load_tool("snapshot_runs")
     monkeypatch.setattr(snapshot_runs, "RETRIES", 2)
     monkeypatch.setattr(snapshot_runs.time, "sleep", lambda _: None)
     folder = tmp_path / "job"
@@ -86,13 +90,6 @@ def test_reference_runs_script_refuses_an_unknown_lane(tmp_path):
     )
     assert result.returncode == 2 and "unknown lane 'nope'" in result.stderr
     assert not list(tmp_path.iterdir())  # nothing was started
-
-
-def _load_tool(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_submission_size_counts_a_replaced_binary_twice_and_fails_over_the_margin(
