@@ -284,3 +284,65 @@ def test_warm_start_maps_parts_and_zeroes_the_inputs_the_expert_never_read():
         input_columns(reach, door_layout, {})
     with pytest.raises(ValueError, match="not parts of this env"):
         input_columns(reach, door_layout, {"goal": "goal_rel"})
+
+
+class _Still:
+    """A stand-in predecessor for StartAfter: zero actions (the robot sags and falls)."""
+
+    def act(self, obs: np.ndarray, layout) -> np.ndarray:
+        return np.zeros(19, np.float32)
+
+
+def test_start_after_begins_episodes_where_the_predecessors_hand_over():
+    """through's episodes start from press's hand-over states: the door ajar, the lever's steps
+    counted against the time limit; stages chain; a predecessor that never hands over is a clear
+    error."""
+    from hwm_agents.experts.shaping import Stage, StartAfter
+
+    recipe = ExpertRecipe(
+        env_id="HWM-Door-v0",
+        action_scale=0.5,
+        env_kwargs={"max_episode_steps": 400},
+        start_after=({"expert": "press", "until": "door_ajar"},),
+    )
+    env = make_training_env(recipe, shaped=False)
+    obs, info = env.reset(seed=0)
+    base = env.unwrapped
+    assert base.predicates()["door_ajar"] and not base.task.latched(base.data)
+    handed_over = info["start_after_steps"]
+    assert 0 < handed_over < 300
+    np.testing.assert_allclose(obs, base.current_observation())
+    steps, done = 0, False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(np.zeros(19, np.float32))
+        steps, done = steps + 1, terminated or truncated
+    if truncated:
+        assert steps == 400 - handed_over  # the predecessors' steps count toward the limit
+    door = gym.make("HWM-Door-v0")
+    # two stages run in turn; a stage whose predicate already holds hands over at once
+    chained = StartAfter(door, [Stage(_Still(), "upright", 5), Stage(_Still(), "passed_door", 3)])
+    assert chained.reset(seed=0)[1]["start_after_steps"] == 3
+    half = StartAfter(door, [Stage(_Still(), "passed_door", 3)], fraction=0.5)
+    starts = [half.reset(seed=s)[1]["start_after_steps"] for s in range(20)]
+    assert set(starts) == {0, 3}  # some episodes start from the reset pose
+    with pytest.raises(RuntimeError, match="ended its episode"):
+        StartAfter(door, [Stage(_Still(), "passed_door", 1000)]).reset(seed=0)
+    with pytest.raises(KeyError, match="does not report"):
+        StartAfter(door, [Stage(_Still(), "door_unlocked", 5)]).reset(seed=0)
+    with pytest.raises(ValueError, match="needs keys expert and until"):
+        ExpertRecipe(env_id="HWM-Door-v0", start_after=({"expert": "press"},))
+    with pytest.raises(ValueError, match="max_steps"):
+        Stage(_Still(), "door_ajar", max_steps=0)
+    with pytest.raises(ValueError, match="fraction"):
+        StartAfter(door, [Stage(_Still(), "door_ajar")], fraction=0.0)
+
+
+def test_sub_skills_are_not_their_envs_expert_reference():
+    """press trains on HWM-Door under reweighted rewards, through from press's hand-over: their
+    door returns are pieces of the task, so the leaderboard's door has no expert reference."""
+    from hwm_agents.experts.evaluate import is_sub_skill
+
+    assert not is_sub_skill(load_expert("stand").meta)
+    assert is_sub_skill(load_expert("press").meta)
+    assert is_sub_skill({"start_after": [{"expert": "press", "until": "door_ajar"}]})
+    assert not is_sub_skill({"env_kwargs": {}, "start_after": []})

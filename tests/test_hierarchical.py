@@ -11,8 +11,7 @@ import torch
 from torch import nn
 
 import hwm_envs  # noqa: F401
-from hwm_agents.experts import library_cards
-from hwm_agents.experts.policy import ExpertPolicy
+from hwm_agents.experts import library_cards, load_expert
 from hwm_agents.hierarchical import (
     GateTrainer,
     PlanRunner,
@@ -23,6 +22,7 @@ from hwm_agents.hierarchical import (
     precision_fusion,
     reference_action,
 )
+from hwm_agents.hierarchical.guide import expert_sources
 from hwm_agents.semantic import EmbeddingPlanner, Plan, PlanError, PlanStep
 from hwm_agents.semantic.vocabulary import task_names
 
@@ -438,32 +438,14 @@ def test_embedding_plan_runs_on_the_door_env() -> None:
             runner.update(predicates(*true))
         seen.append(runner.index)
     assert seen == [*range(len(plan.steps)), len(plan.steps) - 1] and runner.done
-    # A bound step feeds the reach expert's goal slot from the door's handle part.
-    bound = [i for i, step in enumerate(plan.steps) if step.binding]
-    assert bound and plan.steps[bound[0]].binding == {"goal_rel": "door_handle"}
-    runner.reset()
-    for i in range(bound[0]):
-        runner.update(predicates(*ends[: i + 1]))
-    assert runner.index == bound[0] and runner.binding == {"goal_rel": "handle_rel"}
-    layout = base.obs_layout
-    sizes = {"proprio": layout["proprio"].stop, "goal_rel": 3}
-    rng = torch.Generator().manual_seed(0)
-    reach = ExpertPolicy(
-        "reach",
-        ("proprio", "goal_rel"),
-        sizes,
-        [
-            (torch.randn(8, sizes["proprio"] + 3, generator=rng), torch.zeros(8)),
-            (torch.randn(19, 8, generator=rng), torch.zeros(19)),
-        ],
-        torch.zeros(19),
-        torch.zeros(sizes["proprio"] + 3),
-        torch.ones(sizes["proprio"] + 3),
-    )
-    parts = {
-        "proprio": obs[layout["proprio"]],
-        **{slot: obs[layout[part]] for slot, part in runner.binding.items()},
-    }
-    action = reach.act(parts)
+    # The press step reads the door's own parts: it binds nothing, and the guide feeds each
+    # part the press expert reads from the env part of the same name.
+    press_step = next(step for step in plan.steps if step.expert == "press")
+    assert press_step.until == "door_ajar" and press_step.binding == {}
+    press = load_expert("press")
+    card = next(card for card in CARDS if card.name == "press")
+    sources = expert_sources(press, card, base.obs_layout, base.target_parts)
+    assert sources == {"proprio": "proprio", "door": "door", "handle_rel": "handle_rel"}
+    action = press.act(obs, base.obs_layout)
     assert action.shape == (19,) and np.all(np.abs(action) <= 1)
     env.close()

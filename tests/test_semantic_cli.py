@@ -15,9 +15,9 @@ def test_plan_prints_weights_and_steps(capsys: pytest.CaptureFixture[str]) -> No
     assert main(["plan", "open the door and walk through it", "--task", "door"]) == 0
     out = capsys.readouterr().out
     assert "backend: embedding" in out
-    assert "weights: reach=" in out
+    assert "weights: press=" in out
     assert "1. walk   until near_handle" in out
-    assert "reach  until handle_turned  [goal_rel <- door_handle]" in out
+    assert "2. press  until door_ajar" in out
     assert "until passed_door" in out
 
 

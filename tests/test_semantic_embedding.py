@@ -75,8 +75,9 @@ def test_instruction_set_covers_every_task_and_category() -> None:
 
 @pytest.mark.parametrize("split", ["dev", "heldout"])
 def test_accuracy_on_the_instruction_set(results, split: str) -> None:
-    # Measured 100% on both splits (see docs/semantic.md); the bars leave room for a changed
-    # paraphrase in hwm_envs without letting a broken planner through.
+    # Measured 100% on both splits but 4/5 plans of heldout misleading (README, "Accuracy and
+    # speed"); the bars leave room for a changed paraphrase in hwm_envs without letting a broken
+    # planner through.
     print("\n" + format_table(accuracy_table(results)))
     assert _rate(results, split, "paraphrase", "top1") >= 0.9
     assert _rate(results, split, "paraphrase", "plan") >= 0.9
@@ -90,7 +91,8 @@ def test_accuracy_on_the_instruction_set(results, split: str) -> None:
 def test_canonical_door_plan(planner: EmbeddingPlanner) -> None:
     plan = planner.plan("Walk to the door, push the handle down, then walk through.", CARDS, *DOOR)
     assert plan_signature(plan) == DOOR_PLANS[0]
-    assert plan.steps[1].binding == {"goal_rel": "door_handle"}
+    # press reads the handle itself; "push the handle down" ends only once the door is ajar
+    assert plan.steps[1].binding == {} and plan.steps[1].until == "door_ajar"
     assert plan.metadata["implied_steps"] == []
     # Only the door env's names, and it serializes.
     assert plan == type(plan).from_json(plan.to_json())

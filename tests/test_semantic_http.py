@@ -146,15 +146,16 @@ def plan_expecting_fallback(planner: HTTPChatPlanner, text: str, reason: str) ->
 
 
 DOOR_REPLY = {
-    "scores": {"walk": 0.8, "reach": 0.6, "stand": 0.1, "run": 0.0},
+    "scores": {"walk": 0.8, "press": 0.7, "through": 0.6, "reach": 0.3, "stand": 0.1, "run": 0.0},
     "steps": [
-        {"scores": {"walk": 1.0, "reach": 0.1, "stand": 0.0, "run": 0.0}, "until": "near_handle"},
+        {"scores": {"walk": 1.0, "press": 0.1, "reach": 0.1}, "until": "near_handle"},
+        {"scores": {"walk": 0.1, "press": 1.0, "reach": 0.2}, "until": "door_ajar"},
         {
-            "scores": {"walk": 0.1, "reach": 1.0, "stand": 0.0, "run": 0.0},
+            "scores": {"walk": 0.1, "reach": 1.0, "through": 0.3},
             "bind": {"goal_rel": "door_handle"},
-            "until": "handle_turned",
+            "until": "door_open",
         },
-        {"scores": {"walk": 1.0, "reach": 0.0, "stand": 0.0, "run": 0.0}, "until": "passed_door"},
+        {"scores": {"walk": 0.4, "through": 1.0}, "until": "passed_door"},
     ],
 }
 
@@ -166,9 +167,9 @@ def test_valid_reply_becomes_a_plan(server: FakeChatServer, planner: HTTPChatPla
         plan = planner.plan("Open the door and walk through it.", CARDS, *DOOR)
     assert_valid(plan)
     assert plan.backend == "http" and "fallback" not in plan.metadata
-    assert plan.experts == ("walk", "reach", "walk")
-    assert plan.steps[1].binding == {"goal_rel": "door_handle"}
-    assert [s.until for s in plan.steps] == ["near_handle", "handle_turned", "passed_door"]
+    assert plan.experts == ("walk", "press", "reach", "through")
+    assert plan.steps[1].binding == {} and plan.steps[2].binding == {"goal_rel": "door_handle"}
+    assert [s.until for s in plan.steps] == ["near_handle", "door_ajar", "door_open", "passed_door"]
     # The paper's softmax with τ = 0.3 over the reply's scores, in card order.
     s = np.array([DOOR_REPLY["scores"][n] for n in NAMES]) / 0.3
     assert list(plan.weights.values()) == pytest.approx(list(np.exp(s) / np.exp(s).sum()))

@@ -21,7 +21,14 @@ from hwm_agents.semantic.base import check_instruction, check_names
 
 CARDS = library_cards()
 DOOR_TARGETS = ("door_handle", "doorway")
-DOOR_PREDICATES = ("near_handle", "handle_turned", "door_open", "passed_door", "upright")
+DOOR_PREDICATES = (
+    "near_handle",
+    "handle_turned",
+    "door_ajar",
+    "door_open",
+    "passed_door",
+    "upright",
+)
 
 
 def one_hot(name: str) -> dict[str, float]:
@@ -43,11 +50,15 @@ def door_plan() -> Plan:
     )
 
 
-def test_library_cards_are_the_four_experts() -> None:
+def test_library_cards_are_the_six_experts() -> None:
     by_name = {card.name: card for card in CARDS}
-    assert sorted(by_name) == ["reach", "run", "stand", "walk"]
+    assert sorted(by_name) == ["press", "reach", "run", "stand", "through", "walk"]
     assert by_name["reach"].target_slot == "goal_rel"
     assert by_name["reach"].obs_parts == ("proprio", "goal_rel")
+    # press and through read the door's own parts: they run on HWM-Door only, and bind nothing
+    for name in ("press", "through"):
+        assert by_name[name].obs_parts == ("proprio", "door", "handle_rel")
+        assert by_name[name].target_slot is None
     for name in ("stand", "walk", "run"):
         assert by_name[name].obs_parts == ("proprio",) and by_name[name].target_slot is None
     assert all(card.description and card.aliases for card in CARDS)
@@ -149,7 +160,7 @@ def test_uniform_planner_is_the_ablation() -> None:
     planner = make_planner("uniform")
     assert isinstance(planner, UniformPlanner)
     plan = planner.plan("open the door and walk through it", CARDS, DOOR_TARGETS, DOOR_PREDICATES)
-    assert plan.weights == {card.name: 0.25 for card in CARDS}
+    assert plan.weights == {card.name: 1 / len(CARDS) for card in CARDS}
     assert len(plan.steps) == 1 and plan.steps[0].until is None and not plan.steps[0].binding
     assert planner.weights("anything", CARDS) == plan.weights
     with pytest.raises(ValueError, match="empty"):

@@ -168,10 +168,11 @@ def test_door_targets_predicates_and_handle_rel():
         "upright",
         "near_handle",
         "handle_turned",
+        "door_ajar",
         "door_open",
         "passed_door",
     }
-    assert predicates["upright"] and not predicates["handle_turned"]
+    assert predicates["upright"] and not predicates["handle_turned"] and not predicates["door_ajar"]
     assert not predicates["door_open"] and not predicates["passed_door"]
     assert base.target_parts == {"door_handle": "handle_rel"}
     obs = base.current_observation()
@@ -183,9 +184,10 @@ def test_door_targets_predicates_and_handle_rel():
 
 def test_door_latch_holds_until_the_handle_is_turned():
     """A 300 N push on the door panel: held shut by the latch with the handle at rest, opens
-    with the handle pressed past the latch angle."""
+    with the handle pressed past the latch angle; once ajar it stays unlatched with the lever let
+    go (`door_ajar`), until it swings shut."""
 
-    def push(handle_torque: float) -> float:
+    def push(handle_torque: float, release_steps: int = 0) -> tuple[float, float]:
         env = gym.make("HWM-Door-v0")
         env.reset(seed=0)
         base = env.unwrapped
@@ -195,6 +197,14 @@ def test_door_latch_holds_until_the_handle_is_turned():
             base.data.xfrc_applied[door, :3] = [300.0, 0.0, 0.0]
             base.data.qfrc_applied[handle] = handle_torque
             env.step(np.zeros(19, dtype=np.float32))
+        if release_steps:
+            assert base.predicates()["door_ajar"] and base.predicates()["handle_turned"]
+        for _ in range(release_steps):  # the lever springs back; the door swings toward shut
+            base.data.xfrc_applied[door, :3] = 0.0
+            base.data.qfrc_applied[handle] = 0.0
+            env.step(np.zeros(19, dtype=np.float32))
+            if base.task.door_angle(base.data) >= 0.1:
+                assert not base.task.latched(base.data)
         return base.task.door_angle(base.data), base.task.handle_angle(base.data)
 
     shut, handle_at_rest = push(0.0)
@@ -203,3 +213,5 @@ def test_door_latch_holds_until_the_handle_is_turned():
     assert 0.3 < handle_half < 0.75 and half_turned < 0.02
     opened, handle_turned = push(3.0)
     assert handle_turned > 0.75 and opened > 0.5
+    _, handle_released = push(3.0, release_steps=30)
+    assert handle_released < 0.75

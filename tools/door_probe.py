@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--unlatched", action="store_true", help="hold the latch open")
     parser.add_argument("--then", choices=names, help="the expert to hand over to")
-    predicates = ("near_handle", "handle_turned", "door_open", "passed_door")
+    predicates = ("near_handle", "handle_turned", "door_ajar", "door_open", "passed_door")
     parser.add_argument(
         "--when",
         choices=predicates,

@@ -47,6 +47,12 @@ def bound_policy(
     return act
 
 
+def is_sub_skill(card: dict[str, Any]) -> bool:
+    """Trained on its env under reweighted rewards or from a chained start (press, through): a
+    piece of that env's task, so its return there is not the task's expert reference."""
+    return bool(card.get("env_kwargs") or card.get("start_after"))
+
+
 def evaluate_library(
     names: Sequence[str] | None = None,
     episodes: int = 10,
@@ -80,7 +86,7 @@ def evaluate_library(
                 {
                     "expert": name,
                     "env_id": env_id,
-                    "own_task": env_id == expert.meta["env_id"],
+                    "own_task": env_id == expert.meta["env_id"] and not is_sub_skill(expert.meta),
                     **result.summary(),
                     "bar": env.unwrapped.success_bar,
                 }

@@ -1,4 +1,5 @@
-"""Training-time wrappers for the experts: scaled actions and documented reward shaping.
+"""Training-time wrappers for the experts: scaled actions, documented reward shaping, and
+episodes that start where another skill leaves off.
 
 Shaping is what legged-robot practice uses to get PPO off the ground: an alive bonus, a penalty on
 deviating from the standing pose, early termination when the pelvis drops, and (reach) a dense
@@ -8,6 +9,8 @@ evaluated on its task's own, unshaped HWM reward; only `ScaledActions` stays par
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -89,3 +92,91 @@ class MixedGoals(gym.Wrapper):
             base.task.set_goal(base.data, goal)
             obs = base.current_observation()
         return obs, info
+
+
+START_RETRIES = 10
+"""Resets `StartAfter` tries before giving up on a predecessor that keeps falling."""
+START_MAX_STEPS = 300
+"""A stage's default step budget: 6 s at 50 Hz for a predecessor to hand over."""
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One predecessor in a chained start: `expert` acts until predicate `until` holds (or
+    `max_steps` pass)."""
+
+    expert: Any  # anything with act(obs, layout) -> env action (an ExpertPolicy)
+    until: str
+    max_steps: int = START_MAX_STEPS
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.until, str) or not self.until:
+            raise ValueError(f"start_after until must be a predicate name, got {self.until!r}")
+        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int):
+            raise ValueError(
+                f"start_after max_steps must be a positive int, got {self.max_steps!r}"
+            )
+        if self.max_steps < 1:
+            raise ValueError(f"start_after max_steps must be a positive int, got {self.max_steps}")
+
+
+class StartAfter(gym.Wrapper):
+    """Skill chaining: episodes start where the skill's predecessors hand over in a plan.
+
+    On reset the frozen experts of `stages` act in turn (mean actions, env units), each until its
+    predicate holds or its `max_steps` pass, and the episode starts from that state; their steps
+    count toward the env's time limit, as they do in a plan. A skill trained this way takes over
+    from the states its predecessors really end in (press leaves the arm up at the lever and the
+    door ajar; walk hands over mid-stride), which one trained from the reset pose never sees.
+    With `fraction` < 1 the other episodes start from the reset pose. A predecessor that falls is
+    reset again (a fresh random start), up to `START_RETRIES` times.
+    """
+
+    def __init__(self, env: gym.Env, stages: Sequence[Stage], fraction: float = 1.0) -> None:
+        stages = tuple(stages)
+        if not stages or not all(isinstance(stage, Stage) for stage in stages):
+            raise ValueError("start_after needs at least one Stage")
+        if not 0.0 < fraction <= 1.0:
+            raise ValueError(f"start_after fraction must lie in (0, 1], got {fraction}")
+        super().__init__(env)
+        self.stages, self.fraction = stages, float(fraction)
+
+    def _holds(self, name: str) -> bool:
+        predicates = self.env.unwrapped.predicates()
+        if name not in predicates:
+            raise KeyError(
+                f"start_after waits on {name!r}, which this env does not report "
+                f"(it has {sorted(predicates)})"
+            )
+        return bool(predicates[name])
+
+    def _run(self, obs: np.ndarray, stage: Stage) -> tuple[np.ndarray, dict, int] | None:
+        """Act with one predecessor; None if its episode ended (it fell) first."""
+        layout, info = self.env.unwrapped.obs_layout, {}
+        for steps in range(stage.max_steps):
+            if self._holds(stage.until):
+                return obs, info, steps
+            obs, _, terminated, truncated, info = self.env.step(stage.expert.act(obs, layout))
+            if terminated or truncated:
+                return None
+        return obs, info, stage.max_steps
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        for _ in range(START_RETRIES):
+            obs, info = self.env.reset(**kwargs)
+            kwargs.pop("seed", None)  # a retry draws a new start from the env's own stream
+            if self.fraction < 1.0 and self.env.unwrapped.np_random.random() >= self.fraction:
+                return obs, {**info, "start_after_steps": 0}
+            total = 0
+            for stage in self.stages:
+                handed = self._run(obs, stage)
+                if handed is None:
+                    break
+                obs, step_info, steps = handed
+                info, total = {**info, **step_info}, total + steps
+            else:
+                return obs, {**info, "start_after_steps": total}
+        raise RuntimeError(
+            f"start_after: a predecessor expert ended its episode {START_RETRIES} times in a "
+            "row before handing over; it cannot hand over on this env"
+        )

@@ -41,7 +41,14 @@ from hwm_agents.common.normalization import load_normalizer_state, normalizer_st
 from hwm_agents.common.provenance import provenance
 from hwm_agents.experts.library import POLICY, library_root, write_manifest
 from hwm_agents.experts.policy import ExpertPolicy
-from hwm_agents.experts.shaping import MixedGoals, ScaledActions, Shaping
+from hwm_agents.experts.shaping import (
+    START_MAX_STEPS,
+    MixedGoals,
+    ScaledActions,
+    Shaping,
+    Stage,
+    StartAfter,
+)
 from hwm_envs.registration import layout_hash, model_fingerprint, obs_layout_of
 
 OBS_CLIP = 10.0
@@ -91,6 +98,11 @@ class ExpertRecipe:
     # (press: {handle_rel: goal_rel}); parts of the same name map by themselves
     init_parts: dict[str, str] = field(default_factory=dict)
     env_kwargs: dict[str, Any] = field(default_factory=dict)  # gym.make kwargs: reward weights
+    # episodes (training and evaluation) start where library experts hand over in a plan, in
+    # turn: [{expert: walk, until: near_handle}, {expert: press, until: door_ajar, max_steps:
+    # 300}] (shaping.StartAfter); start_fraction of them (the rest start from the reset pose)
+    start_after: tuple[dict[str, Any], ...] = ()
+    start_fraction: float = 1.0
 
     def __post_init__(self) -> None:
         if self.env_id not in hwm_envs.ENV_IDS:
@@ -108,14 +120,43 @@ class ExpertRecipe:
         ):
             if getattr(self, key) < 1:
                 raise ValueError(f"{key} must be >= 1, got {getattr(self, key)}")
+        for stage in self.start_after:
+            keys = set(stage)
+            if not {"expert", "until"} <= keys <= {"expert", "until", "max_steps"}:
+                raise ValueError(
+                    "each start_after stage needs keys expert and until (and optionally "
+                    f"max_steps), got {sorted(keys)}"
+                )
+        if not 0.0 < self.start_fraction <= 1.0:
+            raise ValueError(f"start_fraction must lie in (0, 1], got {self.start_fraction}")
 
 
 def recipe_path(name: str) -> Path:
     return library_root() / name / "train.yaml"
 
 
-def make_training_env(recipe: ExpertRecipe, shaped: bool = True) -> gym.Env:
+def make_task_env(recipe: ExpertRecipe) -> gym.Env:
+    """The recipe's env with its reward weights and, with `start_after`, its chained start: the
+    unshaped task the expert is evaluated on in training."""
     env = gym.make(recipe.env_id, **recipe.env_kwargs)
+    if recipe.start_after:
+        from hwm_agents.experts.library import load_expert
+
+        layout = env.unwrapped.obs_layout
+        stages = [
+            Stage(
+                load_expert(stage["expert"], layout=layout),
+                stage["until"],
+                stage.get("max_steps", START_MAX_STEPS),
+            )
+            for stage in recipe.start_after
+        ]
+        env = StartAfter(env, stages, recipe.start_fraction)
+    return env
+
+
+def make_training_env(recipe: ExpertRecipe, shaped: bool = True) -> gym.Env:
+    env = make_task_env(recipe)
     if recipe.handle_goal_fraction:
         env = MixedGoals(env, recipe.handle_goal_fraction)
     env = ScaledActions(env, recipe.action_scale)
@@ -257,14 +298,15 @@ def _model_card(name: str, recipe: ExpertRecipe, layout: dict[str, tuple[int, in
         "obs_clip": OBS_CLIP,
         "action_scale": recipe.action_scale,
         **({"env_kwargs": dict(recipe.env_kwargs)} if recipe.env_kwargs else {}),
+        **({"start_after": [dict(s) for s in recipe.start_after]} if recipe.start_after else {}),
     }
 
 
 def evaluate_expert(
-    policy: ExpertPolicy, env_id: str, episodes: int, seed: int = EVAL_SEED, **env_kwargs: Any
+    policy: ExpertPolicy, recipe: ExpertRecipe, episodes: int, seed: int = EVAL_SEED
 ) -> EvalResult:
-    """`policy`'s mean action on `env_id`'s own unshaped reward (deterministic episodes)."""
-    env = gym.make(env_id, **env_kwargs)
+    """`policy`'s mean action on its recipe's unshaped task (deterministic episodes)."""
+    env = make_task_env(recipe)
     layout = env.unwrapped.obs_layout
     try:
         return run_episodes(env, lambda obs: policy.act(obs, layout), episodes, seed)
@@ -380,9 +422,7 @@ def _train_expert(
             chunk = min(recipe.chunk_steps, recipe.steps - model.num_timesteps)
             model.learn(chunk, reset_num_timesteps=False)
             policy = export_policy(model, venv, name, recipe)
-            result = evaluate_expert(
-                policy, recipe.env_id, recipe.eval_episodes, **recipe.env_kwargs
-            )
+            result = evaluate_expert(policy, recipe, recipe.eval_episodes)
             wall += time.time() - start
             episodes = list(model.ep_info_buffer)
             row = (
@@ -425,6 +465,14 @@ def _training_record(recipe: ExpertRecipe, model: Any, wall: float, result: Eval
             **result.summary(),
             "seed": EVAL_SEED,
             "reward": "unshaped HWM" + (f" with {recipe.env_kwargs}" if recipe.env_kwargs else ""),
+            **(
+                {
+                    "start_after": [dict(s) for s in recipe.start_after],
+                    "start_fraction": recipe.start_fraction,
+                }
+                if recipe.start_after
+                else {}
+            ),
         },
     }
 

@@ -4,8 +4,8 @@ Categories:
   paraphrase  one task said in other words (the envs' own paraphrases plus ours): the top-1
               expert of `weights` and a one-step plan are graded;
   composite   multi-step door instructions: the plan is graded against the canonical door plan
-              (walk until near_handle -> reach with goal_rel <- door_handle until handle_turned
-              -> walk until passed_door; a push step until door_open may come before the last);
+              (walk until near_handle -> press until door_ajar -> through until
+              passed_door; a through or walk step until door_open may come before the last);
   misleading  one task plus words that name another ("stand still; do not walk or run"): graded
               like paraphrases;
   off_task    requests no expert can serve ("tell me a joke"): the plan must be flagged
@@ -33,20 +33,17 @@ Step = tuple[str, tuple[tuple[str, str], ...], str | None]
 """(expert, binding as sorted (slot, target) pairs, until) of one expected step."""
 
 _WALK_TO = ("walk", (), "near_handle")
-_TURN = ("reach", (("goal_rel", "door_handle"),), "handle_turned")
-_PUSHES: tuple[Step, ...] = (
-    ("reach", (("goal_rel", "door_handle"),), "door_open"),
-    ("walk", (), "door_open"),
-)
-_THROUGH = ("walk", (), "passed_door")
+_PRESS = ("press", (), "door_ajar")
+_PUSHES: tuple[Step, ...] = (("through", (), "door_open"), ("walk", (), "door_open"))
+_THROUGH = ("through", (), "passed_door")
 DOOR_PLANS: tuple[tuple[Step, ...], ...] = (
-    (_WALK_TO, _TURN, _THROUGH),
-    *((_WALK_TO, _TURN, push, _THROUGH) for push in _PUSHES),
+    (_WALK_TO, _PRESS, _THROUGH),
+    *((_WALK_TO, _PRESS, push, _THROUGH) for push in _PUSHES),
 )
 """Acceptable plans for "open the door and walk through it"."""
 DOOR_OPEN_PLANS: tuple[tuple[Step, ...], ...] = (
-    (_WALK_TO, _TURN),
-    *((_WALK_TO, _TURN, push) for push in _PUSHES),
+    (_WALK_TO, _PRESS),
+    *((_WALK_TO, _PRESS, push) for push in _PUSHES),
 )
 """Acceptable plans for "open the door" (without walking through)."""
 
@@ -194,7 +191,9 @@ def instruction_set() -> tuple[LabelledInstruction, ...]:
         ],
         "heldout",
     )
-    items += _door_items(["Walk to the door and turn the handle."], "heldout", ((_WALK_TO, _TURN),))
+    items += _door_items(
+        ["Walk to the door and turn the handle."], "heldout", ((_WALK_TO, _PRESS),)
+    )
     items += _task_items("stand", ["Stand still; do not walk or run."], "misleading", "heldout")
     items += _task_items(
         "walk",

@@ -82,23 +82,34 @@ HWM_VOCABULARY = Vocabulary(
             phrases=("approach the door", "go to the door"),
             achieve="walk up to the door",
         ),
+        # The lever past the latch ends no step: let go while the door is still shut and the bolt
+        # catches again (measured: press then walk at handle_turned relatched in 3 of 5 episodes,
+        # README). Once the door stands ajar it cannot latch until it swings shut.
         "handle_turned": PredicateInfo(
+            "the door handle pressed down past the latch", completes_steps=False
+        ),
+        "door_ajar": PredicateInfo(
             "press the door handle down to unlatch the door",
-            phrases=("turn the handle", "push the handle down", "unlatch the door"),
+            phrases=(
+                "turn the handle",
+                "push the handle down",
+                "unlatch the door",
+                "get the door ajar",
+            ),
             requires=("near_handle",),
             achieve="press the door handle down",
         ),
         "door_open": PredicateInfo(
             "push the door open",
             phrases=("open the door", "swing the door open"),
-            requires=("handle_turned",),
+            requires=("door_ajar",),
         ),
-        # The latch is what blocks the way: once the handle is turned the spring hinge swings the
-        # door away, so walking through needs the handle turned, not a separate push.
+        # The latch is what blocks the way: once the door is ajar, walking into it pushes it open
+        # (against its spring hinge), so walking through needs the door ajar, not a separate push.
         "passed_door": PredicateInfo(
             "walk through the doorway to the other side",
             phrases=("go through the door", "pass through the door", "walk to the other side"),
-            requires=("handle_turned",),
+            requires=("door_ajar",),
             achieve="walk through the doorway",
         ),
     },
@@ -111,7 +122,7 @@ HWM_TASKS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "reach": (("goal",), ("upright", "goal_reached")),
     "door": (
         ("door_handle", "doorway"),
-        ("near_handle", "handle_turned", "door_open", "passed_door", "upright"),
+        ("near_handle", "handle_turned", "door_ajar", "door_open", "passed_door", "upright"),
     ),
 }
 """task -> (target names, predicate names), as the task's env reports them."""

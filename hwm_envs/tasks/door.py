@@ -49,11 +49,17 @@ class Door(Task):
         passage_weight: float = 0.35,
         termination_height: float = 0.58,
         door_open_angle: float = 0.8,
+        door_ajar_angle: float = 0.1,
         near_handle_distance: float = 0.25,
         proximity_height: float = 0.0,
     ) -> None:
         if not 0.0 < latch_angle < 1.4:
             raise ValueError(f"latch_angle must lie in (0, 1.4) rad, got {latch_angle}")
+        if not 0.0 < door_ajar_angle <= door_open_angle:
+            raise ValueError(
+                f"door_ajar_angle must lie in (0, door_open_angle={door_open_angle}] rad, "
+                f"got {door_ajar_angle}"
+            )
         if not (np.isfinite(proximity_height) and abs(proximity_height) <= 0.5):
             raise ValueError(f"proximity_height must lie in [-0.5, 0.5] m, got {proximity_height}")
         self.latch_angle = latch_angle
@@ -65,6 +71,7 @@ class Door(Task):
         self.passage_weight = passage_weight
         self.termination_height = termination_height
         self.door_open_angle = door_open_angle
+        self.door_ajar_angle = door_ajar_angle
         self.near_handle_distance = near_handle_distance
 
     def bind(self, model: mujoco.MjModel, robot: Robot) -> None:
@@ -162,6 +169,10 @@ class Door(Task):
             "upright": upright_predicate(data, robot),
             "near_handle": min(self._hand_distances(data, robot)) < self.near_handle_distance,
             "handle_turned": self.handle_angle(data) >= self.latch_angle,
+            # Past the bolt: the latch cannot catch again until the door swings shut, so a
+            # plan may let go of the lever (`handle_turned` alone is too early: let go with the
+            # door still closed and it latches again).
+            "door_ajar": self.door_angle(data) >= self.door_ajar_angle,
             "door_open": self.door_angle(data) >= self.door_open_angle,
             "passed_door": float(data.site_xpos[robot.imu_site, 0]) >= PASSAGE_X,
         }

@@ -5,7 +5,7 @@
 # reweighted toward the lever (env_kwargs: no door-opening or passage terms), starting from the
 # reach expert with the handle fed as its goal (init_parts), so the first policy already
 # reaches for the grip.
-# Not in the library yet (no card). Try 1 (proximity to the grip itself, learning rate 1e-4),
+# Try 1 (proximity to the grip itself, learning rate 1e-4),
 # stopped after 802,816 steps, held the hand at the grip but turned the lever at most 0.15 rad.
 # This recipe (try 2) draws the hand 8 cm above the grip (proximity_height), whence pushing down
 # turns the lever: at 2.0M steps it presses past the latch in 10 of 10 episodes (HWM-Door
@@ -20,7 +20,12 @@ env_kwargs:
   passage_weight: 0.0
 init_from: reach
 init_parts: {handle_rel: goal_rel}
-steps: 2000000
+# Then, resumed from try 2 at 2,002,944 steps (`--resume`, its PPO state): 1M more steps with
+# half the episodes starting where walk hands over in the door plan (start_after: walk acts
+# until near_handle). Try 2 fell in 3 of 5 plan episodes when it took over mid-stride.
+start_after: [{expert: walk, until: near_handle, max_steps: 100}]
+start_fraction: 0.5
+steps: 3000000
 envs: 8
 action_scale: 0.5        # reach's
 alive_bonus: 0.5
