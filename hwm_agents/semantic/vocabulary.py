@@ -104,8 +104,8 @@ HWM_VOCABULARY = Vocabulary(
             phrases=("open the door", "swing the door open"),
             requires=("door_ajar",),
         ),
-        # The latch is what blocks the way: once the door is ajar, walking into it pushes it open
-        # (against its spring hinge), so walking through needs the door ajar, not a separate push.
+        # The latch is what blocks the way: once the door is ajar, pushing on into it opens it
+        # (against its spring hinge), so going through needs the door ajar, not a separate step.
         "passed_door": PredicateInfo(
             "walk through the doorway to the other side",
             phrases=("go through the door", "pass through the door", "walk to the other side"),

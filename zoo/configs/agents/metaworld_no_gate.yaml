@@ -4,6 +4,7 @@ agent: metaworld
 default:
   model_size: 5M
   planning: faithful
+  planner_temperature: 0.05  # not the paper's 0.3: see metaworld.yaml
   alpha: 1.0
 stand: {}
 walk: {}
