@@ -180,6 +180,12 @@ def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
     assert main([*common, "--steps", "1024", "--resume"]) == 0
     assert (root / "stand" / "policy.json").read_text() == card
     assert main(["train-expert", "stand", "--set", "nosuch=1", "--run-dir", str(run)]) == 2
+    # a changed evaluation: --reset-best makes the next evaluation the best, whatever it scores
+    assert main([*common, "--steps", "1536", "--reset-best", "--no-publish"]) == 2
+    assert main([*common, "--steps", "1536", "--resume", "--reset-best", "--no-publish"]) == 0
+    assert "best evaluation reset" in capsys.readouterr().out
+    best = json.loads((run / "best.json").read_text())["meta"]["training"]["steps"]
+    assert best == 1536
 
 
 def test_experts_command_prints_the_table(capsys):

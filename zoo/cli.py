@@ -170,12 +170,18 @@ def _add_train_expert(sub: argparse._SubParsersAction) -> None:
         "periodic checkpoints in --run-dir; at the step budget the best evaluated policy is "
         "published to the library and the manifest rewritten.",
     )
-    p.add_argument("name", help="expert name: a folder of zoo/experts (stand, walk, run, reach)")
+    p.add_argument("name", help="expert name: a folder of zoo/experts (stand, walk, press, ...)")
     p.add_argument("--steps", type=int, help="total env steps (default: the recipe's)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
     p.add_argument("--run-dir", help="default: runs/experts/NAME")
     p.add_argument("--config", help="recipe YAML (default: zoo/experts/NAME/train.yaml)")
     p.add_argument("--no-publish", action="store_true", help="do not copy into the library")
+    p.add_argument(
+        "--reset-best",
+        action="store_true",
+        help="with --resume: forget the best evaluation so far (the recipe's evaluation changed, "
+        "e.g. a new start_after), so the next one becomes best.*",
+    )
     p.add_argument(
         "--set",
         dest="overrides",
@@ -198,11 +204,15 @@ def _train_expert(args: argparse.Namespace) -> int:
     if args.steps is not None and args.steps < 1:
         print("hwm-zoo train-expert: error: --steps must be >= 1", file=sys.stderr)
         return 2
+    if args.reset_best and not args.resume:
+        print("hwm-zoo train-expert: error: --reset-best needs --resume", file=sys.stderr)
+        return 2
     try:
         run = train_expert(
             args.name,
             steps=args.steps,
             resume=args.resume,
+            reset_best=args.reset_best,
             run_dir=args.run_dir,
             config=args.config,
             overrides=tuple(args.overrides),

@@ -345,8 +345,8 @@ def _restore(model: Any, venv: Any, tensors: dict, meta: dict) -> None:
 def train_expert(name: str, *, run_dir: str | Path | None = None, **options: Any) -> Path:
     """Train (or resume) expert `name`; returns the run folder. See the module docstring.
 
-    Options: steps, resume, config, overrides, publish, log. The run folder is locked while
-    training: a second trainer on the same folder is refused.
+    Options: steps, resume, reset_best, config, overrides, publish, log. The run folder is
+    locked while training: a second trainer on the same folder is refused.
     """
     run = Path(run_dir) if run_dir is not None else Path("runs") / "experts" / name
     with run_lock(run):
@@ -359,6 +359,7 @@ def _train_expert(
     *,
     steps: int | None = None,
     resume: bool = False,
+    reset_best: bool = False,
     config: str | Path | None = None,
     overrides: tuple[str, ...] = (),
     publish: bool = True,
@@ -409,6 +410,9 @@ def _train_expert(
         wall, best = float(meta["wall_s"]), float(meta["best_eval"])
         truncate_log(run / "curve.csv", model.num_timesteps, key="steps")
         log(f"resumed {name} at {model.num_timesteps} steps (best eval {best:.1f})")
+        if reset_best:  # a changed evaluation (e.g. start_after) is not comparable with the old
+            best = -np.inf
+            log(f"{name}: best evaluation reset; the next one becomes best.*")
     elif recipe.init_from:
         warm_start(model, venv, recipe)
         log(f"{name}: policy warm-started from expert {recipe.init_from!r}")
