@@ -23,6 +23,7 @@ overrides:
   # steps with 200 pretraining updates (the default, 5 episodes and 5000 updates, alone would
   # take the whole budget).
   tdmpc2: {model_size: 1M, planning: cpu, seed_steps: 1000, pretrain_updates: 200}
-  # the same TD-MPC2 under the skill-transfer layer (the paper's lr, γ, α, λ, τ otherwise)
+  # the same TD-MPC2 under the skill-transfer layer (the paper's lr, γ, α, λ otherwise; τ 0.05
+  # from zoo/configs/agents/metaworld.yaml)
   metaworld: {model_size: 1M, planning: cpu, seed_steps: 1000, pretrain_updates: 200}
   dreamerv3: {preset: small}
