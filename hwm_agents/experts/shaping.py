@@ -112,12 +112,9 @@ class Stage:
     def __post_init__(self) -> None:
         if not isinstance(self.until, str) or not self.until:
             raise ValueError(f"start_after until must be a predicate name, got {self.until!r}")
-        if isinstance(self.max_steps, bool) or not isinstance(self.max_steps, int):
-            raise ValueError(
-                f"start_after max_steps must be a positive int, got {self.max_steps!r}"
-            )
-        if self.max_steps < 1:
-            raise ValueError(f"start_after max_steps must be a positive int, got {self.max_steps}")
+        steps = self.max_steps
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
+            raise ValueError(f"start_after max_steps must be a positive int, got {steps!r}")
 
 
 class StartAfter(gym.Wrapper):

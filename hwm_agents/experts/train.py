@@ -469,14 +469,6 @@ def _training_record(recipe: ExpertRecipe, model: Any, wall: float, result: Eval
             **result.summary(),
             "seed": EVAL_SEED,
             "reward": "unshaped HWM" + (f" with {recipe.env_kwargs}" if recipe.env_kwargs else ""),
-            **(
-                {
-                    "start_after": [dict(s) for s in recipe.start_after],
-                    "start_fraction": recipe.start_fraction,
-                }
-                if recipe.start_after
-                else {}
-            ),
         },
     }
 

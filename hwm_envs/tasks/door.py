@@ -109,7 +109,8 @@ class Door(Task):
     def _hand_distances(
         self, data: mujoco.MjData, robot: Robot, height: float = 0.0
     ) -> tuple[float, float]:
-        grip = data.site_xpos[self._grip] + np.array([0.0, 0.0, height])
+        grip = data.site_xpos[self._grip].copy()
+        grip[2] += height
         return (
             float(np.linalg.norm(robot.hand_position(data, 0) - grip)),
             float(np.linalg.norm(robot.hand_position(data, 1) - grip)),
