@@ -84,6 +84,20 @@ def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
     assert fresh["wall_s"] < record["wall_s"] + 60 and len(fresh["segments"]) == 1
 
 
+def test_a_finished_sac_job_drops_its_replay_buffer_and_can_still_be_extended(tmp_path, capsys):
+    out = tmp_path / "sac"
+    args = ["train", "sac", "Pendulum-v1", "--out", str(out), "--eval-episodes", "1"]
+    small = ["--set", "net_arch=[32,32]", "--set", "batch_size=32", "--set", "learning_starts=50"]
+    args += [*small, "--eval-every", "100", "--checkpoint-every", "100"]
+    assert main([*args, "--steps", "200"]) == 0
+    meta = json.loads((out / "checkpoint.json").read_text())["meta"]
+    assert meta["buffer"] is None and meta["num_timesteps"] == 200
+    assert main([*args, "--steps", "300"]) == 0  # refills 50 transitions, then updates again
+    assert "resumed at step 200" in capsys.readouterr().out
+    assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100, 200, 300]
+    assert json.loads((out / "result.json").read_text())["finished"]
+
+
 def test_resumed_segments_are_cut_at_the_checkpoint():
     from hwm_zoo.train import earlier_segments
 

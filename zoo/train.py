@@ -4,8 +4,9 @@
         --set planning=cpu --set model_size=1M
 
 The job folder holds `checkpoint.*` (agent with its replay buffer, written atomically every
-`--checkpoint-every` steps and at the end), `train.csv` (per episode), `eval.csv` (every
-`--eval-every` steps: mean/std return and success over `--eval-episodes` seeded episodes),
+`--checkpoint-every` steps and at the end, where SAC's leaves the buffer out), `train.csv` (per
+episode), `eval.csv` (every `--eval-every` steps: mean/std return and success over
+`--eval-episodes` seeded episodes),
 `result.json` (provenance: commit, command, config, package versions, hardware, wall time) and
 `curve.png`. Rerunning the same command resumes from the checkpoint; a finished job is skipped.
 A run resumed across sessions may span commits and machines: `result.json`'s `segments` lists
@@ -136,14 +137,24 @@ def _run_job(
         if agent.num_timesteps >= next_eval or agent.num_timesteps >= steps:
             evaluate()
             next_eval += eval_every
-        if agent.num_timesteps >= next_ckpt or agent.num_timesteps >= steps:
+        if next_ckpt <= agent.num_timesteps < steps:  # the last one is save_final's
             agent.save(ckpt)
             write_record(finished=False)
             next_ckpt += checkpoint_every
-    agent.save(ckpt)
+    save_final(agent, ckpt)
     record = write_record(finished=True)
     plot_curve(out)
     return record
+
+
+def save_final(agent: Agent, ckpt: Path) -> None:
+    """A finished job's checkpoint, without the replay buffer where the agent refills it on
+    resume (SAC's: about 0.6 kB per transition, 120 MB at 200k steps, against a 1 MB policy);
+    the others keep theirs, since they would update at once from an empty one."""
+    if agent.REFILLS_BUFFER_ON_RESUME:
+        agent.save(ckpt, include_buffer=False)  # type: ignore[call-arg]
+    else:
+        agent.save(ckpt)
 
 
 def earlier_segments(record: dict[str, Any], resumed_at: int) -> list[dict[str, Any]]:

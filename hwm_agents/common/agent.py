@@ -13,7 +13,7 @@ import abc
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -70,6 +70,9 @@ class Agent(abc.ABC):
 
     env: gym.Env
     num_timesteps: int
+    # True where `save(path, include_buffer=False)` exists and resuming from such a checkpoint
+    # refills the replay buffer before updating: a finished job then drops it (zoo.train).
+    REFILLS_BUFFER_ON_RESUME: ClassVar[bool] = False
 
     @abc.abstractmethod
     def learn(

@@ -355,6 +355,8 @@ class SB3SAC(SB3Agent):
     KIND = "sb3-sac"
     CONFIG = SB3SACConfig
     ALGORITHM = SAC
+    # a checkpoint without the buffer waits `learning_starts` steps before updating again
+    REFILLS_BUFFER_ON_RESUME: ClassVar[bool] = True
     METRICS = ("actor_loss", "critic_loss", "ent_coef", "ent_coef_loss")
 
     def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
