@@ -255,6 +255,33 @@ def test_gate_learns_the_better_expert_per_state() -> None:
     assert float(q_two_experts(x, fused).mean()) > float(q_two_experts(x, uniform).mean()) + 0.2
 
 
+def test_a_gate_with_the_plan_prior_starts_at_w_and_still_learns_by_state() -> None:
+    torch.manual_seed(0)
+    w = torch.tensor([0.2, 0.7, 0.1, 1e-12])
+    gate = StateGate(5, 4, prior="plan")
+    with torch.no_grad():  # ψ starts small: p ≈ w, and a weight that underflowed stays ~0
+        p = gate(torch.randn(32, 5), w)
+    assert float((p - w).abs().max()) < 0.02 and float(p[:, 3].max()) < 1e-7
+    torch.testing.assert_close(p.sum(-1), torch.ones(32))
+    with pytest.raises(ValueError, match="plan prior needs the plan's weights"):
+        gate(torch.randn(32, 5))
+    with pytest.raises(ValueError, match="plan prior needs"):
+        gate(torch.randn(32, 5), torch.ones(3) / 3)
+    with pytest.raises(ValueError, match="prior"):
+        StateGate(5, 4, prior="expert")
+    # On the two-expert problem, from a plan that leans to expert 2, it learns the better one.
+    gate = StateGate(2, 2, hidden=(32, 32), embed_dim=8, prior="plan")
+    trainer = GateTrainer(gate, alpha=0.7, entropy_coef=1e-3)
+    plan = torch.tensor([0.3, 0.7])
+    for _ in range(300):
+        trainer.step(torch.randn(128, 2), plan, ACTIONS.expand(128, 2, 3), q_two_experts)
+    x = torch.randn(2000, 2, generator=torch.Generator().manual_seed(123))
+    with torch.no_grad():
+        p_better = gate(x, plan).gather(1, better_expert(x)[:, None]).squeeze(1)
+    clear = x[:, 0].abs() > 0.25
+    assert float((p_better[clear] > 0.8).float().mean()) > 0.9
+
+
 def test_entropy_bonus_keeps_the_gate_soft() -> None:
     x = torch.randn(512, 2, generator=torch.Generator().manual_seed(7))
     entropies = []

@@ -258,8 +258,9 @@ def test_presets_load_and_expand(tmp_path):
     assert {j.entry: j.steps for j in door}["ppo"] == 1_000_000
     no_gate = next(j for j in door if j.entry == "metaworld_no_gate")
     assert no_gate.overrides["alpha"] == 1.0 and no_gate.overrides["model_size"] == "1M"
-    mpc_ref = next(j for j in door if j.entry == "metaworld_mpc_ref")
-    assert mpc_ref.overrides["mpc_ref_coef"] == 1.0 and mpc_ref.overrides["planning"] == "cpu"
+    anchored = next(j for j in door if j.entry == "metaworld_anchored")
+    assert anchored.overrides["mpc_ref_coef"] == 1.0 and anchored.overrides["planning"] == "cpu"
+    assert anchored.overrides["gate_prior"] == "plan"
 
 
 def _fake_run(job, returns, finished=True):

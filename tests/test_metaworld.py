@@ -181,6 +181,21 @@ def test_gate_learns_online_and_alpha_one_switches_it_off():
         assert ("gate_loss" in metrics) == (alpha < 1.0)
 
 
+def test_the_plan_prior_keeps_an_untrained_gate_at_the_plan_and_trains_online():
+    env = gym.make("HWM-Door-v0")
+    agent = agent_on(env, planner="embedding", planner_temperature=0.05, gate_prior="plan")
+    obs, _ = env.reset(seed=0)
+    ref = agent.fuse(agent._guide, obs)
+    assert ref.w.max() > 0.8  # the door plan's first step leans on one expert
+    np.testing.assert_allclose(ref.p, ref.w, atol=0.02)
+    np.testing.assert_allclose(ref.w_tilde, ref.w, atol=0.01)
+    paper = agent_on(env, planner="embedding", planner_temperature=0.05).fuse(agent._guide, obs)
+    np.testing.assert_allclose(paper.p, 1 / len(ref.w), atol=0.02)  # the paper's: uniform
+    before = agent.gate.psi.detach().clone()
+    agent.learn(90)
+    assert not torch.equal(before, agent.gate.psi) and "gate_loss" in agent.update()
+
+
 def test_precision_fusion_stores_expert_stds_and_trains_the_gate_with_them():
     agent = agent_on(fusion="precision")
     assert "expert_stds" in agent.buffer.extras

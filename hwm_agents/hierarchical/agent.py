@@ -116,7 +116,9 @@ class MetaWorldAgent(TDMPC2):
         self.planner = planner if planner is not None else build_planner(cfg)
         self._plans: dict[tuple, Plan] = {}
         gate_dim = cfg.latent_dim if cfg.gate_input == "latent" else self.obs_dim
-        self.gate = StateGate(gate_dim, n, cfg.gate_hidden, cfg.gate_embed_dim).to(self.device)
+        self.gate = StateGate(
+            gate_dim, n, cfg.gate_hidden, cfg.gate_embed_dim, prior=cfg.gate_prior
+        ).to(self.device)
         self.gate_trainer = GateTrainer(
             self.gate, lr=cfg.gate_lr, alpha=cfg.alpha, entropy_coef=cfg.gate_entropy_coef
         )
@@ -181,7 +183,8 @@ class MetaWorldAgent(TDMPC2):
         n = len(self.experts)
         if self.cfg.gate_enabled:
             x = torch.as_tensor(np.asarray(obs, np.float32), device=self.device)
-            p = self.gate(self._gate_input(x.unsqueeze(0)))[0].float().cpu().numpy()
+            w_t = torch.as_tensor(w, device=self.device)
+            p = self.gate(self._gate_input(x.unsqueeze(0)), w_t)[0].float().cpu().numpy()
         else:
             p = np.full(n, 1.0 / n, np.float32)
         w_tilde = fuse_weights(

@@ -5,7 +5,8 @@ those are the defaults here where TD-MPC2's differ (lr 3e-4, γ from the episode
 ablations of §4.3 are config values: `planner="uniform"` (no semantic planning), `alpha=1.0`
 (no state-aware gate), `guidance_coef=0.0` (no expert guidance of the policy prior), and
 `mppi_guidance=False` / `seed_guidance=False` for the other two uses of the fused experts.
-`mpc_ref_coef` > 0 adds a fourth: a_ref's distance in MPPI's objective (off by default).
+`mpc_ref_coef` > 0 adds a fourth: a_ref's distance in MPPI's objective, and `gate_prior="plan"`
+starts the gate at the plan's weights instead of uniform (both off by default: not the paper's).
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ class MetaWorldConfig(TDMPC2Config):
     gate_embed_dim: int = 64
     gate_lr: float = 1e-3
     gate_entropy_coef: float = ENTROPY_COEF
+    # "plan" (not the paper's): p(i|s) ∝ w_i·exp(φ(s)ᵀψ_i), an untrained gate then keeps a_ref
+    # at the plan alone instead of spreading (1−α) over every expert (`gate.StateGate`)
+    gate_prior: Literal["uniform", "plan"] = "uniform"
     # physical layer: how a_ref guides TD-MPC2
     guidance_coef: float = GUIDANCE_COEF
     mppi_guidance: bool = True

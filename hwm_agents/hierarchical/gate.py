@@ -20,13 +20,19 @@ early in training; without it the gate can lock onto an expert on the critic's f
 differences. With α = 1 the Q term has no gradient (the gate is switched off). An agent
 that acts with the precision-weighted fusion passes the experts' stds and trains the gate
 through that fusion instead, so the gate optimizes the a_ref it is used for.
+
+With `prior="plan"` (not the paper's) the gate corrects the plan's weights instead of
+starting beside them: p(i|s) ∝ w_i · exp(φ(s)ᵀψ_i). An untrained gate then gives p ≈ w, so
+w̃ ≈ w and a_ref starts as the plan alone; with the paper's p ≈ 1/N, (1−α) = 30% of w̃ is
+spread over every expert, the irrelevant ones included (on HWM-Door, six experts: a_ref
+alone scores 277.8 against the plan's 753.1). The Q term trains it the same way.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -49,6 +55,10 @@ ENTROPY_COEF = 1e-3
 
 QFunction = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 """(x (B, D), a (B, A)) → Q (B,); e.g. TD-MPC2's two_hot.decode(q_logits(z, a)) ensemble mean."""
+
+PRIORS = ("uniform", "plan")
+"""What an untrained gate's p starts at: uniform (the paper's softmax(φᵀψ)) or the plan's w."""
+W_FLOOR = 1e-8  # log w of a weight that underflowed to 0 (τ = 0.05 gives 1e-6 to irrelevant ones)
 
 ACTIVATIONS: dict[str, Callable[[], nn.Module]] = {
     "mish": Mish,
@@ -73,8 +83,10 @@ class StateGate(nn.Module):
     hidden: φ's hidden widths; each layer is Linear → LayerNorm → activation, as in TD-MPC2.
     embed_dim: size of φ(s) and of each ψ_i.
     activation: one of `ACTIVATIONS`.
-    psi_init_std: ψ starts small so p starts close to uniform, and w̃ close to α·w + (1−α)/N:
-        an untrained gate barely disturbs the plan.
+    psi_init_std: ψ starts small so p starts close to uniform (or to w, with the plan prior),
+        and w̃ close to α·w + (1−α)/N (or to w).
+    prior: "uniform" (the paper's) or "plan": p(i|s) ∝ w_i·exp(φ(s)ᵀψ_i), so the plan's
+        weights w must be passed with every state.
     """
 
     def __init__(
@@ -85,6 +97,7 @@ class StateGate(nn.Module):
         embed_dim: int = 64,
         activation: str = "mish",
         psi_init_std: float = 0.01,
+        prior: Literal["uniform", "plan"] = "uniform",
     ) -> None:
         super().__init__()
         self.input_dim = _positive_int(input_dim, "input_dim")
@@ -101,7 +114,9 @@ class StateGate(nn.Module):
             and psi_init_std >= 0
         ):
             raise ValueError(f"psi_init_std must be finite and >= 0, got {psi_init_std!r}")
-        self.activation = activation
+        if prior not in PRIORS:
+            raise ValueError(f"prior {prior!r} is not one of {PRIORS}")
+        self.activation, self.prior = activation, prior
         dims = [self.input_dim, *self.hidden]
         layers: list[nn.Module] = [
             NormedLinear(dims[i], dims[i + 1], ACTIVATIONS[activation]())
@@ -114,11 +129,12 @@ class StateGate(nn.Module):
     def extra_repr(self) -> str:
         return (
             f"input_dim={self.input_dim}, n_experts={self.n_experts}, hidden={self.hidden}, "
-            f"embed_dim={self.embed_dim}, activation={self.activation!r}"
+            f"embed_dim={self.embed_dim}, activation={self.activation!r}, prior={self.prior!r}"
         )
 
-    def logits(self, x: torch.Tensor) -> torch.Tensor:
-        """φ(x)ᵀψ_i for x (B, input_dim) or (input_dim,) → (B, N) or (N,)."""
+    def logits(self, x: torch.Tensor, w: torch.Tensor | None = None) -> torch.Tensor:
+        """φ(x)ᵀψ_i (+ log w_i with the plan prior) for x (B, input_dim) or (input_dim,) →
+        (B, N) or (N,); w: the plan's weights, (N,) or one row per state."""
         if not isinstance(x, torch.Tensor) or not x.is_floating_point():
             raise TypeError(
                 f"gate input must be a float tensor, got {type(x).__name__}"
@@ -129,11 +145,20 @@ class StateGate(nn.Module):
                 f"gate input must be ({self.input_dim},) or (batch, "
                 f"{self.input_dim}), got {tuple(x.shape)}"
             )
-        return self.phi(x) @ self.psi.T
+        logits = self.phi(x) @ self.psi.T
+        if self.prior == "uniform":
+            return logits
+        if not isinstance(w, torch.Tensor) or w.shape not in (logits.shape, logits.shape[-1:]):
+            got = tuple(w.shape) if isinstance(w, torch.Tensor) else type(w).__name__
+            raise ValueError(
+                f"a gate with the plan prior needs the plan's weights w shaped "
+                f"({self.n_experts},) or {tuple(logits.shape)}, got {got}"
+            )
+        return logits + w.to(logits.dtype).clamp_min(W_FLOOR).log()
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """p(i|x): (B, N) rows on the simplex (or (N,) for one state)."""
-        return F.softmax(self.logits(x), dim=-1)
+    def forward(self, x: torch.Tensor, w: torch.Tensor | None = None) -> torch.Tensor:
+        """p(i|x): (B, N) rows on the simplex (or (N,) for one state); w: see `logits`."""
+        return F.softmax(self.logits(x, w), dim=-1)
 
 
 def entropy(logits: torch.Tensor) -> torch.Tensor:
@@ -186,7 +211,7 @@ def _gate_terms(
             f"expert_stds must be > 0 and shaped like expert_actions "
             f"{tuple(a.shape)}, got {tuple(expert_stds.shape)}"
         )
-    logits = gate.logits(x)
+    logits = gate.logits(x, w)
     p = F.softmax(logits, dim=-1)
     w_tilde = fuse_weights(w, p, alpha, check=False)
     if expert_stds is None:

@@ -2,8 +2,8 @@
 # ablations against flat TD-MPC2 on the door, 3 seeds, 50k env steps each, every model-based
 # entry with the same 1M model and CPU planning; then DreamerV3-lite (small, 50k) and the
 # model-free baselines at the cpu preset's budgets (SAC 200k, PPO 1M env steps: they are cheap
-# per step and need many more), and one variant of ours, metaworld_mpc_ref (a_ref in MPPI's
-# objective; see its YAML). 27 jobs; a model-based one takes ~4 h on one core (TD-MPC2 1M
+# per step and need many more), and one variant of ours, metaworld_anchored (the gate starts at
+# the plan's weights and MPPI pays for straying from a_ref; see its YAML). 27 jobs; a model-based one takes ~4 h on one core (TD-MPC2 1M
 # with CPU planning trains ~3.5-4 env steps/s on one thread): days on 2 cores, hours on a
 # cluster (`--backend ray`). The bar to aim at: MetaWorld clears the door's 600 where TD-MPC2
 # does not.
@@ -11,7 +11,7 @@ description: >-
   50k env steps per model-based run (HumanoidBench trains 2M): the question is whether the
   experts' guidance opens the door early, where flat TD-MPC2 cannot yet.
 # the headline pair first: a sweep stopped early has compared them
-agents: [metaworld, tdmpc2, metaworld_mpc_ref, metaworld_uniform, metaworld_no_gate,
+agents: [metaworld, tdmpc2, metaworld_anchored, metaworld_uniform, metaworld_no_gate,
          metaworld_no_guidance, dreamerv3, sac, ppo]
 ours: metaworld
 tasks: [door]
@@ -27,7 +27,7 @@ reference_plan: true
 overrides:
   tdmpc2: {model_size: 1M, planning: cpu}
   metaworld: {model_size: 1M, planning: cpu}
-  metaworld_mpc_ref: {model_size: 1M, planning: cpu}
+  metaworld_anchored: {model_size: 1M, planning: cpu}
   metaworld_uniform: {model_size: 1M, planning: cpu}
   metaworld_no_gate: {model_size: 1M, planning: cpu}
   metaworld_no_guidance: {model_size: 1M, planning: cpu}

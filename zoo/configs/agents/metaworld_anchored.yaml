@@ -1,0 +1,27 @@
+# A variant of the MetaWorld agent, not a paper ablation: a_ref anchors both the gate and MPPI.
+# - gate_prior: plan — p(i|s) ∝ w_i·exp(φ(s)ᵀψ_i), so an untrained gate gives p ≈ w and a_ref
+#   starts as the plan alone. The paper's p starts uniform: (1 − α) = 30% of w̃ spread over all
+#   six experts. On HWM-Door a_ref alone with that untrained gate scores 277.8 ± 321.6 (10
+#   episodes, the leaderboard's evaluation seeds; zoo/results/reference/door/
+#   untrained_gate_probe_seed0.txt), against 753.1 for the plan alone.
+# - mpc_ref_coef: 1 — MPPI's objective also pays mean_t ‖a_t − a_ref‖² (the paper's "a_ref is
+#   incorporated into the optimization objective", read as the planner's). Without it MPPI's
+#   untrained value estimate picks candidates far from a_ref: the paper's agent falls within
+#   15 steps at step 0, and at 50k steps (four-expert library) its critic still ranked the exact
+#   a_ref candidate at a median 77th of 128 (tools/mppi_reference_probe.py).
+# Before learning, on the door (`python tools/first_evaluation.py --preset door --entries
+# metaworld metaworld_anchored` and `--entries metaworld --set mpc_ref_coef=1`; 3 episodes,
+# the step-0 evaluation of the leaderboard's jobs): metaworld 1.2, mpc_ref_coef alone 268.6,
+# both (this entry) 844.2. Everything else as zoo/configs/agents/metaworld.yaml.
+agent: metaworld
+default:
+  model_size: 5M
+  planning: faithful
+  planner_temperature: 0.05  # not the paper's 0.3: see metaworld.yaml
+  gate_prior: plan
+  mpc_ref_coef: 1.0
+stand: {}
+walk: {}
+run: {}
+reach: {}
+door: {}
