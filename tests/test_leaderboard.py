@@ -1,6 +1,7 @@
 """The leaderboard: the tiny preset end to end (local and Ray), skip, resume, failures, errors."""
 
 import csv
+import importlib.util
 import json
 import os
 import signal
@@ -14,6 +15,7 @@ import pytest
 from hwm_zoo.cli import main
 from hwm_zoo.leaderboard import load_preset, plan_jobs, steps_to_convergence
 
+TOOLS = Path(__file__).resolve().parents[1] / "tools"
 JOB = Path("tdmpc2") / "stand" / "seed0"  # a job folder of the tiny preset, under its --out
 
 
@@ -77,6 +79,18 @@ def test_tiny_preset_end_to_end(tiny_run):
     assert {"commit", "command", "packages", "hardware", "wall_s"} <= set(record)
     assert (tiny_run / JOB / "checkpoint.safetensors").is_file()
     assert [int(r["step"]) for r in _eval_rows(tiny_run / JOB)] == [0, 150, 300]
+
+
+def test_first_evaluation_tool_reproduces_a_jobs_step_0_row(tiny_run, capsys):
+    spec = importlib.util.spec_from_file_location("first_evaluation", TOOLS / "first_evaluation.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    tool.main(["--preset", "tiny", "--entries", "ppo"])
+    printed = capsys.readouterr().out
+    first = _eval_rows(tiny_run / "ppo" / "stand" / "seed0")[0]
+    assert first["step"] == "0" and f"return {float(first['return_mean']):.1f} ±" in printed
+    with pytest.raises(SystemExit, match="no job for entry 'sac'"):
+        tool.main(["--preset", "tiny", "--entries", "sac"])
 
 
 def test_rerun_skips_finished_jobs(tiny_run, capsys):

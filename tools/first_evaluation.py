@@ -23,13 +23,13 @@ from hwm_zoo.leaderboard import load_preset, plan_jobs
 from hwm_zoo.train import EVAL_SEED
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="door")
     parser.add_argument("--entries", nargs="+", required=True)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--set", action="append", default=[], help="key=value on every entry")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)
     extra = parse_overrides(args.set)
     jobs = plan_jobs(load_preset(args.preset), "/nonexistent")
