@@ -149,7 +149,7 @@ def _run_job(
 
 def save_final(agent: Agent, ckpt: Path) -> None:
     """A finished job's checkpoint, without the replay buffer where the agent refills it on
-    resume (SAC's: about 0.6 kB per transition, 120 MB at 200k steps, against a 1 MB policy);
+    resume (SAC's: 100 MB at 200k steps, against 3.7 MB for networks and optimizers);
     the others keep theirs, since they would update at once from an empty one."""
     if agent.REFILLS_BUFFER_ON_RESUME:
         agent.save(ckpt, include_buffer=False)  # type: ignore[call-arg]
