@@ -22,6 +22,7 @@ from hwm_agents.hierarchical import (
     precision_fusion,
     reference_action,
 )
+from hwm_agents.hierarchical.gate import entropy, relative_entropy
 from hwm_agents.hierarchical.guide import expert_sources
 from hwm_agents.semantic import EmbeddingPlanner, Plan, PlanError, PlanStep
 from hwm_agents.semantic.vocabulary import task_names
@@ -291,6 +292,53 @@ def test_entropy_bonus_keeps_the_gate_soft() -> None:
         entropies.append(float(-(p * p.log()).sum(-1).mean()))
     assert entropies[0] < entropies[1] < entropies[2]
     assert entropies[2] > 0.95 * math.log(2)  # a strong bonus keeps it near uniform
+
+
+def test_relative_entropy_is_kl_and_the_uniform_case_is_the_entropy_bonus() -> None:
+    torch.manual_seed(0)
+    logits, prior = torch.randn(6, 4), torch.randn(4)
+    p, q = torch.softmax(logits, -1), torch.softmax(prior, -1)
+    torch.testing.assert_close(relative_entropy(logits, prior), (p * (p / q).log()).sum(-1))
+    torch.testing.assert_close(
+        relative_entropy(logits, torch.zeros(4)), math.log(4) - entropy(logits)
+    )
+    # With the paper's uniform prior, c·KL(p ‖ u) has exactly the gradient of −c·H(p).
+    gate = StateGate(3, 4, hidden=(8,), embed_dim=4)
+    x, w, a = torch.randn(16, 3), torch.full((4,), 0.25), torch.randn(16, 4, 2)
+
+    def q_fn(x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        return a.sum(-1) * x[:, 0]
+
+    loss, _ = gate_loss(gate, x, w, a, q_fn, alpha=0.7, entropy_coef=0.5)
+    grads = torch.autograd.grad(loss, list(gate.parameters()))
+    w_tilde = fuse_weights(w, gate(x), 0.7)
+    paper = -q_fn(x, reference_action(w_tilde, a)).mean() - 0.5 * entropy(gate.logits(x)).mean()
+    for got, want in zip(grads, torch.autograd.grad(paper, list(gate.parameters())), strict=True):
+        torch.testing.assert_close(got, want)
+    torch.testing.assert_close(loss, paper + 0.5 * math.log(4))
+
+
+def test_the_plan_prior_regularizer_holds_the_gate_against_a_critic_that_leaves_the_plan() -> None:
+    """A critic that prefers an expert the plan ruled out (w = 1e-6) pulls a weakly regularized
+    gate onto it; c·KL(p ‖ w) with a larger c keeps p at the plan."""
+    actions = torch.tensor([[0.5, 0.0], [0.0, 0.5], [-1.0, -1.0]])
+    plan = torch.tensor([0.5, 0.5 - 1e-6, 1e-6])
+
+    def q_fn(x: torch.Tensor, a: torch.Tensor) -> torch.Tensor:  # best at the third expert
+        return -(a - actions[2]).square().sum(-1)
+
+    moved = {}
+    for coef in (1e-3, 1.0):
+        torch.manual_seed(0)
+        gate = StateGate(2, 3, hidden=(16,), embed_dim=4, prior="plan")
+        trainer = GateTrainer(gate, alpha=0.7, entropy_coef=coef, scale_tau=None)
+        for _ in range(300):
+            info = trainer.step(torch.randn(64, 2), plan, actions.expand(64, 3, 2), q_fn)
+        with torch.no_grad():
+            moved[coef] = float(gate(torch.randn(256, 2), plan)[:, 2].mean())
+        assert info["kl_prior"] >= 0
+    assert moved[1e-3] > 0.5  # the critic wins: p leaves the plan
+    assert moved[1.0] < 0.05  # the plan holds
 
 
 def test_gate_trainer_state_round_trips() -> None:

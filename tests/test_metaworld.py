@@ -309,3 +309,23 @@ def test_train_cli_runs_metaworld_on_the_door_end_to_end(tmp_path):
     with open(out / "steps.csv", newline="") as f:
         steps = [int(r["step"]) for r in csv.DictReader(f)]
     assert steps == sorted(set(steps)) and steps[-1] >= 140
+
+
+def test_gate_prior_probe_trains_fresh_gates_whose_kl_to_the_plan_shrinks_with_c(tmp_path, capsys):
+    import importlib.util
+    import re
+    from pathlib import Path
+
+    tool = Path(__file__).resolve().parents[1] / "tools" / "gate_prior_probe.py"
+    spec = importlib.util.spec_from_file_location("gate_prior_probe", tool)
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    agent = agent_on(gym.make("HWM-Door-v0"), planner="embedding", gate_prior="plan")
+    agent.learn(90)
+    agent.save(tmp_path / "checkpoint")
+    probe.main([str(tmp_path), "--coefs", "0", "10", "--steps", "100"])
+    out = capsys.readouterr().out
+    kl = [float(v) for v in re.findall(r"KL\(p ‖ w\) ([0-9.]+)", out)]
+    assert len(kl) == 3 and kl[2] < kl[1]  # checkpoint's gate, then c = 0 and c = 10
+    with pytest.raises(SystemExit):
+        probe.main([str(tmp_path), "--steps", "0"])

@@ -15,8 +15,9 @@ bindings and completion predicates; `hwm_agents.semantic`). Per step:
    `mpc_ref_coef` = c > 0, MPPI's objective also pays c · mean_t ‖a_t − a_ref‖² (off by default).
 
 The gate trains after each TD-MPC2 update on the same batch: it maximizes the critic's Q at
-the a_ref its p would have produced at the replayed states (`gate.gate_loss`: −Q/S − c·H(p),
-through the fusion the agent acts with: with `fusion="precision"` the experts' stds are stored
+the a_ref its p would have produced at the replayed states (`gate.gate_loss`: −Q/S +
+c·KL(p ‖ prior), the paper's entropy bonus with its uniform prior, through the fusion the agent
+acts with: with `fusion="precision"` the experts' stds are stored
 with each transition too). Every mechanism has an off switch (`MetaWorldConfig`), for the
 paper's ablations.
 """
@@ -332,7 +333,8 @@ class MetaWorldAgent(TDMPC2):
         return (torch.from_numpy(batch.extras["a_ref"]).to(self.device),)
 
     def _after_update(self, batch: Any, zs: torch.Tensor) -> dict[str, float]:
-        """One gate step on the batch's first states: maximize Q(z, a_ref(p)) (+ entropy)."""
+        """One gate step on the batch's first states: maximize Q(z, a_ref(p)), held to the
+        gate's prior."""
         if not self.cfg.gate_enabled:
             return {}
         n, a = len(self.experts), self.action_dim

@@ -46,6 +46,8 @@ class MetaWorldConfig(TDMPC2Config):
     gate_hidden: tuple[int, ...] = (256,)
     gate_embed_dim: int = 64
     gate_lr: float = 1e-3
+    # c of the gate's pull toward its prior, c·KL(p ‖ prior): with the uniform prior the
+    # paper's entropy bonus; with the plan prior a cost for moving weight off the plan
     gate_entropy_coef: float = ENTROPY_COEF
     # "plan" (not the paper's): p(i|s) ∝ w_i·exp(φ(s)ᵀψ_i), an untrained gate then keeps a_ref
     # at the plan alone instead of spreading (1−α) over every expert (`gate.StateGate`)

@@ -4,7 +4,7 @@ The gate corrects the plan's weights w by state: w̃ = α·w + (1−α)·p (`fus
 Nothing labels which expert is right in which state, so the gate learns from the critic the
 physical layer already trains:
 
-    L(φ, ψ) = −mean_b Q(x_b, a_ref(x_b)) / S  −  c · mean_b H(p(·|x_b)),
+    L(φ, ψ) = −mean_b Q(x_b, a_ref(x_b)) / S  +  c · mean_b KL(p(·|x_b) ‖ prior),
     a_ref(x) = Σ_i [α w_i + (1−α) p(i|x)] a_i(x),
 
 minimized over the gate's parameters only. Q (`q_fn`) is used as given and is not trained here
@@ -15,9 +15,10 @@ the gate moves weight toward experts whose action points up the critic's action 
 reference action, and it rewards mixtures when a blend beats every single expert — a classifier
 on "the best single expert" would not. S is TD-MPC2's running scale of Q (a running average
 of the batch's P95 − P5, at least 1), so c means the same whatever the reward scale. The
-entropy bonus H(p) = −Σ_i p_i log p_i keeps p soft while the critic is still inaccurate
-early in training; without it the gate can lock onto an expert on the critic's first noisy
-differences. With α = 1 the Q term has no gradient (the gate is switched off). An agent
+paper's prior is uniform, and KL(p ‖ uniform) = log N − H(p): the term is the paper's entropy
+bonus (same gradient; the loss is c·log N higher), which keeps p soft while the critic is still
+inaccurate early in training; without it the gate can lock onto an expert on the critic's
+first noisy differences. With α = 1 the Q term has no gradient (the gate is switched off). An agent
 that acts with the precision-weighted fusion passes the experts' stds and trains the gate
 through that fusion instead, so the gate optimizes the a_ref it is used for.
 
@@ -25,7 +26,13 @@ With `prior="plan"` (not the paper's) the gate corrects the plan's weights inste
 starting beside them: p(i|s) ∝ w_i · exp(φ(s)ᵀψ_i). An untrained gate then gives p ≈ w, so
 w̃ ≈ w and a_ref starts as the plan alone; with the paper's p ≈ 1/N, (1−α) = 30% of w̃ is
 spread over every expert, the irrelevant ones included (on HWM-Door, six experts: a_ref
-alone scores 277.8 against the plan's 753.1). The Q term trains it the same way.
+alone scores 277.8 against the plan's 753.1). The Q term trains it the same way, and the
+regularizer becomes KL(p ‖ w): the gate pays c·log(p_i / w_i) per unit of weight it moves onto
+expert i, so an expert the plan ruled out (w_i ≈ 1e-6 at τ = 0.05) costs about 14c per unit, and
+reweighting among the plan's own experts costs little. An entropy bonus would pull p toward
+uniform instead, away from the plan; with c = 1e-3 nothing held it: on HWM-Door the gate moved
+p onto the run expert (w = 1e-6, p = 1) within the 5000 pretraining updates, and the agent
+that had scored 844 at step 0 scored 14.0 at 5k (`zoo/results/reference/door/superseded/`).
 """
 
 from __future__ import annotations
@@ -51,7 +58,8 @@ from hwm_agents.hierarchical.fusion import (
 from hwm_agents.tdmpc2.world_model import Mish, NormedLinear
 
 ENTROPY_COEF = 1e-3
-"""Default c: weight of the gate's entropy against Q/S (TD-MPC2's policy uses 1e-4 on log π)."""
+"""Default c: weight of the gate's KL to its prior (the entropy bonus, with the paper's uniform
+prior) against Q/S (TD-MPC2's policy uses 1e-4 on log π)."""
 
 QFunction = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 """(x (B, D), a (B, A)) → Q (B,); e.g. TD-MPC2's two_hot.decode(q_logits(z, a)) ensemble mean."""
@@ -146,15 +154,20 @@ class StateGate(nn.Module):
                 f"{self.input_dim}), got {tuple(x.shape)}"
             )
         logits = self.phi(x) @ self.psi.T
+        return logits + self.prior_logits(w, logits)
+
+    def prior_logits(self, w: torch.Tensor | None, logits: torch.Tensor) -> torch.Tensor:
+        """log of the prior up to a constant, shaped to broadcast against `logits`: 0 (uniform)
+        or log w_i (plan; w (N,) or one row per state, floored at W_FLOOR)."""
         if self.prior == "uniform":
-            return logits
+            return logits.new_zeros(logits.shape[-1:])
         if not isinstance(w, torch.Tensor) or w.shape not in (logits.shape, logits.shape[-1:]):
             got = tuple(w.shape) if isinstance(w, torch.Tensor) else type(w).__name__
             raise ValueError(
                 f"a gate with the plan prior needs the plan's weights w shaped "
                 f"({self.n_experts},) or {tuple(logits.shape)}, got {got}"
             )
-        return logits + w.to(logits.dtype).clamp_min(W_FLOOR).log()
+        return w.to(logits.dtype).clamp_min(W_FLOOR).log()
 
     def forward(self, x: torch.Tensor, w: torch.Tensor | None = None) -> torch.Tensor:
         """p(i|x): (B, N) rows on the simplex (or (N,) for one state); w: see `logits`."""
@@ -165,6 +178,14 @@ def entropy(logits: torch.Tensor) -> torch.Tensor:
     """H(softmax(logits)) = −Σ p log p over the last dim, from logits so it is exact near 0."""
     log_p = F.log_softmax(logits, dim=-1)
     return -(log_p.exp() * log_p).sum(-1)
+
+
+def relative_entropy(logits: torch.Tensor, prior_logits: torch.Tensor) -> torch.Tensor:
+    """KL(softmax(logits) ‖ softmax(prior_logits)) over the last dim, from logits (exact near
+    0); prior_logits broadcast against logits."""
+    log_p = F.log_softmax(logits, dim=-1)
+    log_prior = F.log_softmax(prior_logits.expand_as(logits), dim=-1)
+    return (log_p.exp() * (log_p - log_prior)).sum(-1)
 
 
 def check_entropy_coef(entropy_coef: float) -> float:
@@ -183,8 +204,9 @@ def _gate_terms(
     q_fn: QFunction,
     alpha: float,
     expert_stds: torch.Tensor | None = None,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Q(x, a_ref) (B,), H(p) (B,) and p (B, N), differentiable in the gate only."""
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Q(x, a_ref) (B,), H(p) (B,), KL(p ‖ prior) (B,) and p (B, N), differentiable in the
+    gate only."""
     if not isinstance(gate, StateGate):
         raise TypeError(f"gate must be a StateGate, got {type(gate).__name__}")
     tensors = {"x": x, "w": w, "expert_actions": expert_actions}
@@ -225,20 +247,23 @@ def _gate_terms(
             f"q_fn must return Q values of shape (B,) = ({batch},), got {shape} "
             "(squeeze a trailing ensemble or value dim)"
         )
-    return q, entropy(logits), p
+    kl = relative_entropy(logits, gate.prior_logits(w, logits))
+    return q, entropy(logits), kl, p
 
 
 def _compose(
     q: torch.Tensor,
     h: torch.Tensor,
+    kl: torch.Tensor,
     p: torch.Tensor,
     entropy_coef: float,
     q_scale: float | torch.Tensor,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    loss = -(q / q_scale).mean() - entropy_coef * h.mean()
+    loss = -(q / q_scale).mean() + entropy_coef * kl.mean()
     terms = {
         "q": q.detach().mean(),
         "entropy": h.detach().mean(),
+        "kl_prior": kl.detach().mean(),
         "p_max": p.detach().max(-1).values.mean(),
     }
     return loss, terms
@@ -256,7 +281,9 @@ def gate_loss(
     q_scale: float | torch.Tensor = 1.0,
     expert_stds: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """L = −mean Q(x, a_ref)/q_scale − entropy_coef · mean H(p); see the module docstring.
+    """L = −mean Q(x, a_ref)/q_scale + entropy_coef · mean KL(p ‖ prior): with the uniform
+    prior the paper's entropy bonus (−entropy_coef · H(p), plus a constant); see the module
+    docstring.
 
     x (B, D): the gate's input, also what q_fn is evaluated at. w (N,) or (B, N): the plan's
     weights (per transition when the plan step changed along the batch). expert_actions
@@ -267,11 +294,11 @@ def gate_loss(
     x, w and the expert actions are detached: the loss trains the gate and nothing upstream of
     it. q_fn's parameters are part of the graph, so call `loss.backward(inputs=list(
     gate.parameters()))` (as `GateTrainer` does) to leave the critic's gradients untouched.
-    Returns the loss and detached terms (mean q, entropy, p_max) for logging.
+    Returns the loss and detached terms (mean q, entropy, kl_prior, p_max) for logging.
     """
     alpha, entropy_coef = check_alpha(alpha), check_entropy_coef(entropy_coef)
-    q, h, p = _gate_terms(gate, x, w, expert_actions, q_fn, alpha, expert_stds)
-    return _compose(q, h, p, entropy_coef, q_scale)
+    q, h, kl, p = _gate_terms(gate, x, w, expert_actions, q_fn, alpha, expert_stds)
+    return _compose(q, h, kl, p, entropy_coef, q_scale)
 
 
 class GateTrainer:
@@ -284,7 +311,8 @@ class GateTrainer:
     Build it after moving the gate to its device; inputs (tensors or arrays) are moved there.
 
     lr: Adam's learning rate (paper: 1e-3). alpha: fusion coefficient (paper: 0.7).
-    entropy_coef: c of the entropy bonus. grad_clip: max gradient norm (None: no clipping).
+    entropy_coef: c of the pull toward the prior, c·KL(p ‖ prior) (the paper's entropy bonus
+        with the uniform prior). grad_clip: max gradient norm (None: no clipping).
     scale_tau: rate of the running Q scale S (TD-MPC2's 0.01); None keeps S = 1.
     """
 
@@ -329,7 +357,7 @@ class GateTrainer:
         expert_stds: torch.Tensor | np.ndarray | None = None,
     ) -> dict[str, float]:
         """One Adam step on a batch (precision fusion with `expert_stds`, as `gate_loss`);
-        returns loss, q, entropy, p_max, grad_norm, q_scale."""
+        returns loss, q, entropy, kl_prior, p_max, grad_norm, q_scale."""
         if self.scale is not None and self.scale.value.device != self.gate.psi.device:
             raise RuntimeError(
                 f"the gate is on {self.gate.psi.device} but its trainer was built "
@@ -339,12 +367,12 @@ class GateTrainer:
         x, w, a = self._tensor(x), self._tensor(w), self._tensor(expert_actions)
         stds = None if expert_stds is None else self._tensor(expert_stds)
         with torch.enable_grad():  # a step inside an acting loop's no_grad() still trains
-            q, h, p = _gate_terms(self.gate, x, w, a, q_fn, self.alpha, stds)
+            q, h, kl, p = _gate_terms(self.gate, x, w, a, q_fn, self.alpha, stds)
             scale: float | torch.Tensor = 1.0
             if self.scale is not None:
                 self.scale.update(q)  # (detached) batch spread, then divide by it: TD-MPC2's π
                 scale = self.scale.value
-            loss, terms = _compose(q, h, p, self.entropy_coef, scale)
+            loss, terms = _compose(q, h, kl, p, self.entropy_coef, scale)
             self.optimizer.zero_grad(set_to_none=True)
             params = [param for param in self.gate.parameters() if param.requires_grad]
             loss.backward(inputs=params)

@@ -12,7 +12,16 @@
 # Before learning, on the door (`python tools/first_evaluation.py --preset door --entries
 # metaworld metaworld_anchored` and `--entries metaworld --set mpc_ref_coef=1`; 3 episodes,
 # the step-0 evaluation of the leaderboard's jobs): metaworld 1.2, mpc_ref_coef alone 268.6,
-# both (this entry) 844.2. Everything else as zoo/configs/agents/metaworld.yaml.
+# both (this entry) 844.2.
+# - gate_entropy_coef: 0.03 — with the plan prior the gate's regularizer is c·KL(p ‖ w), a cost
+#   for moving weight off the plan. At the default c = 1e-3 nothing held the gate: its first run
+#   moved p onto the run expert (w = 1e-6) during the 5000 pretraining updates and fell from
+#   844.2 (step 0) to 14.0 (5k; zoo/results/reference/door/superseded/metaworld_anchored_c0.001).
+#   Trained against that run's 5k critic (fixed) for 2000 steps, fresh gates end at KL(p ‖ w)
+#   1.600 / 0.082 / 0.009 / 0.001 for c = 0.001 / 0.01 / 0.03 / 0.1 (tools/gate_prior_probe.py,
+#   output gate_prior_probe.txt in that folder): 0.03 lets the gate reweight the plan's own
+#   experts and costs about 14c per unit of weight moved onto an expert the plan rules out.
+# Everything else as zoo/configs/agents/metaworld.yaml.
 agent: metaworld
 default:
   model_size: 5M
@@ -20,6 +29,7 @@ default:
   planner_temperature: 0.05  # not the paper's 0.3: see metaworld.yaml
   gate_prior: plan
   mpc_ref_coef: 1.0
+  gate_entropy_coef: 0.03
 stand: {}
 walk: {}
 run: {}
