@@ -325,3 +325,29 @@ def test_agents_import_lazily_from_the_package():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout
     assert out.strip() == "tdmpc2"
+
+
+def test_git_commit_is_dirty_for_code_changes_but_not_for_result_files(tmp_path):
+    import subprocess
+
+    from hwm_agents.common.provenance import git_commit
+
+    def git(*args: str) -> None:
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    (tmp_path / "zoo" / "results").mkdir(parents=True)
+    (tmp_path / "code.py").write_text("x = 1\n")
+    (tmp_path / "zoo" / "results" / "eval.csv").write_text("step\n")
+    git("init", "-q")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "init")
+    git_commit.cache_clear()
+    clean = git_commit(tmp_path)
+    assert len(clean) == 40 and not clean.endswith("-dirty")
+    (tmp_path / "zoo" / "results" / "eval.csv").write_text("step\n0\n")  # a running job
+    git_commit.cache_clear()
+    assert git_commit(tmp_path) == clean
+    (tmp_path / "code.py").write_text("x = 2\n")
+    git_commit.cache_clear()
+    assert git_commit(tmp_path) == clean + "-dirty"
+    git_commit.cache_clear()

@@ -12,10 +12,21 @@ from pathlib import Path
 PACKAGES = ("hwm", "torch", "numpy", "mujoco", "gymnasium", "stable-baselines3", "safetensors")
 
 
-@lru_cache(maxsize=1)
-def git_commit() -> str:
-    """The checkout's commit (with `-dirty` if it has uncommitted changes), or `unknown`."""
-    root = Path(__file__).resolve().parents[2]
+RESULTS = ":(exclude)zoo/results"
+"""A git pathspec: the committed results, left out of the `-dirty` check."""
+
+
+CHECKOUT = Path(__file__).resolve().parents[2]
+"""The repository this package runs from (when it runs from a checkout)."""
+
+
+@lru_cache(maxsize=4)
+def git_commit(root: Path = CHECKOUT) -> str:
+    """The commit of the checkout at `root` (this package's by default), with `-dirty` if it has
+    uncommitted changes, or `unknown`.
+
+    Changes under `RESULTS` do not count: running jobs rewrite their own folders there, and a
+    result file is not code."""
     try:
         head = subprocess.run(
             ["git", "rev-parse", "HEAD"],
@@ -26,7 +37,7 @@ def git_commit() -> str:
             timeout=10,
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", RESULTS],
             cwd=root,
             capture_output=True,
             text=True,
