@@ -72,7 +72,7 @@ def reference_alone(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
         return agent.rescaler.to_env(ref.a_ref)
 
     result = run_episodes(env, act, episodes, EVAL_SEED, reset=agent.reset)
-    p = dict(zip(agent.expert_names, np.mean(gates, 0).round(2).tolist(), strict=True))
+    p = {n: round(float(v), 2) for n, v in zip(agent.expert_names, np.mean(gates, 0), strict=True)}
     print(
         f"a_ref alone (learned gate, α {agent.cfg.alpha}): return {result.mean_return:.1f} ± "
         f"{result.std_return:.1f}, length {np.mean(result.lengths):.0f}; mean p {p}"
