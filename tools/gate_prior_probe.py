@@ -16,6 +16,7 @@ the checkpoint's). Nothing is written.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 import gymnasium as gym
@@ -24,7 +25,7 @@ import torch
 
 import hwm_envs  # noqa: F401
 from hwm_agents.hierarchical import MetaWorldAgent
-from hwm_agents.hierarchical.gate import GateTrainer, StateGate, relative_entropy
+from hwm_agents.hierarchical.gate import W_FLOOR, relative_entropy
 from hwm_zoo.train import EVAL_SEED
 
 
@@ -43,7 +44,7 @@ def describe(agent: MetaWorldAgent, batch, z: torch.Tensor) -> str:
     with torch.no_grad():
         logits = agent.gate.logits(x, w)
         p = torch.softmax(logits, -1)
-        kl = relative_entropy(logits, w.clamp_min(1e-8).log())
+        kl = relative_entropy(logits, w.clamp_min(W_FLOOR).log())
     mean_p = {n: round(float(v), 3) for n, v in zip(agent.expert_names, p.mean(0), strict=True)}
     mean_w = {n: round(float(v), 3) for n, v in zip(agent.expert_names, w.mean(0), strict=True)}
     return (
@@ -87,13 +88,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"checkpoint's gate: {describe(agent, *held_out)}{own}")
     for coef in args.coefs:
         torch.manual_seed(args.seed)
-        dim = cfg.latent_dim if cfg.gate_input == "latent" else agent.obs_dim
-        agent.gate = StateGate(
-            dim, len(agent.experts), cfg.gate_hidden, cfg.gate_embed_dim, prior=cfg.gate_prior
-        ).to(agent.device)
-        agent.gate_trainer = GateTrainer(
-            agent.gate, lr=cfg.gate_lr, alpha=cfg.alpha, entropy_coef=coef
-        )
+        agent.cfg = dataclasses.replace(cfg, gate_entropy_coef=coef)
+        agent.gate, agent.gate_trainer = agent.new_gate()
         rng = np.random.default_rng(args.seed)
         for _ in range(args.steps):
             agent._after_update(*gate_batch(agent, rng))

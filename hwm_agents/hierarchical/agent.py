@@ -116,18 +116,24 @@ class MetaWorldAgent(TDMPC2):
         cfg = self.cfg
         self.planner = planner if planner is not None else build_planner(cfg)
         self._plans: dict[tuple, Plan] = {}
-        gate_dim = cfg.latent_dim if cfg.gate_input == "latent" else self.obs_dim
-        self.gate = StateGate(
-            gate_dim, n, cfg.gate_hidden, cfg.gate_embed_dim, prior=cfg.gate_prior
-        ).to(self.device)
-        self.gate_trainer = GateTrainer(
-            self.gate, lr=cfg.gate_lr, alpha=cfg.alpha, entropy_coef=cfg.gate_entropy_coef
-        )
+        self.gate, self.gate_trainer = self.new_gate()
         self._guide = self._make_guide(env)  # the training env's
         self._acting_guide: ExpertGuide | None = None
         self._reference: Reference | None = None  # the step's fusion, read by MPPI
         self._step_log: CSVLogger | None = None
         self._episode_sums: dict[str, float] = {}
+
+    def new_gate(self) -> tuple[StateGate, GateTrainer]:
+        """An untrained gate and its trainer, as the config says (the agent's own at init)."""
+        cfg = self.cfg
+        gate_dim = cfg.latent_dim if cfg.gate_input == "latent" else self.obs_dim
+        gate = StateGate(
+            gate_dim, len(self.experts), cfg.gate_hidden, cfg.gate_embed_dim, prior=cfg.gate_prior
+        ).to(self.device)
+        trainer = GateTrainer(
+            gate, lr=cfg.gate_lr, alpha=cfg.alpha, entropy_coef=cfg.gate_entropy_coef
+        )
+        return gate, trainer
 
     # --- experts, plans, guides -----------------------------------------------------------------
     def plan_for(self, env: gym.Env) -> Plan:

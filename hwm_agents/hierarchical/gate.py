@@ -18,9 +18,9 @@ of the batch's P95 − P5, at least 1), so c means the same whatever the reward 
 paper's prior is uniform, and KL(p ‖ uniform) = log N − H(p): the term is the paper's entropy
 bonus (same gradient; the loss is c·log N higher), which keeps p soft while the critic is still
 inaccurate early in training; without it the gate can lock onto an expert on the critic's
-first noisy differences. With α = 1 the Q term has no gradient (the gate is switched off). An agent
-that acts with the precision-weighted fusion passes the experts' stds and trains the gate
-through that fusion instead, so the gate optimizes the a_ref it is used for.
+first noisy differences. With α = 1 the Q term has no gradient (the gate is switched off).
+An agent that acts with the precision-weighted fusion passes the experts' stds and trains the
+gate through that fusion instead, so the gate optimizes the a_ref it is used for.
 
 With `prior="plan"` (not the paper's) the gate corrects the plan's weights instead of
 starting beside them: p(i|s) ∝ w_i · exp(φ(s)ᵀψ_i). An untrained gate then gives p ≈ w, so
