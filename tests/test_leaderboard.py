@@ -1,7 +1,6 @@
 """The leaderboard: the tiny preset end to end (local and Ray), skip, resume, failures, errors."""
 
 import csv
-import importlib.util
 import json
 import os
 import signal
@@ -15,7 +14,6 @@ import pytest
 from hwm_zoo.cli import main
 from hwm_zoo.leaderboard import load_preset, plan_jobs, steps_to_convergence
 
-TOOLS = Path(__file__).resolve().parents[1] / "tools"
 JOB = Path("tdmpc2") / "stand" / "seed0"  # a job folder of the tiny preset, under its --out
 
 
@@ -38,8 +36,12 @@ def tiny_run(tmp_path_factory):
 
 def test_steps_to_convergence_on_constructed_curves():
     steps = [0, 1000, 2000, 3000, 4000, 5000, 6000]
-    # 1. the first evaluation that reaches the success bar
-    assert steps_to_convergence(steps, [5, 100, 810, 700, 820, 830, 840], bar=800) == 2000
+    # 1. the first evaluation from which the return stays at or above the success bar
+    assert steps_to_convergence(steps, [5, 100, 810, 800, 820, 830, 840], bar=800) == 2000
+    assert steps_to_convergence(steps, [5, 100, 810, 700, 820, 830, 840], bar=800) == 4000
+    # above the bar from the start, then falling: not converged (the rule then looks for a
+    # plateau, and a curve below its first evaluation has none)
+    assert steps_to_convergence(steps[:3], [844, 286, 158], bar=600) is None
     # 2. else the first step from which the 3-point moving average stays within 5% of the bar
     # (40) of its final value: here 366.7 at step 4000, then 400
     plateau = [5, 100, 300, 400, 400, 400, 400]
@@ -81,10 +83,8 @@ def test_tiny_preset_end_to_end(tiny_run):
     assert [int(r["step"]) for r in _eval_rows(tiny_run / JOB)] == [0, 150, 300]
 
 
-def test_first_evaluation_tool_reproduces_a_jobs_step_0_row(tiny_run, capsys):
-    spec = importlib.util.spec_from_file_location("first_evaluation", TOOLS / "first_evaluation.py")
-    tool = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tool)
+def test_first_evaluation_tool_reproduces_a_jobs_step_0_row(tiny_run, capsys, load_tool):
+    tool = load_tool("first_evaluation")
     tool.main(["--preset", "tiny", "--entries", "ppo"])
     printed = capsys.readouterr().out
     first = _eval_rows(tiny_run / "ppo" / "stand" / "seed0")[0]

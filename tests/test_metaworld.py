@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -144,17 +146,27 @@ def test_mpc_ref_coef_puts_a_ref_into_the_planning_objective():
         ref = agent.fuse(agent._guide, obs)
         action = agent._guided_action(obs, ref, deterministic=True)
         distances[coef] = float(np.linalg.norm(action - ref.a_ref))
-        assert agent._plan_penalty(torch.zeros(3, 5, agent.action_dim)) is None  # not acting
+        assert agent._plan_penalty(torch.zeros(3, 5, agent.action_dim), torch.ones(5)) is None
     # untrained, MPPI picks any candidate; paying 100·‖a − a_ref‖², it picks a_ref itself
     assert distances[0.0] > 0.5 and distances[100.0] < 1e-5
     agent._reference = agent.fuse(agent._guide, obs)
     a_ref = torch.as_tensor(agent._reference.a_ref)
     sequences = torch.stack([a_ref.expand(3, -1), (a_ref + 0.5).expand(3, -1)], dim=1)
-    np.testing.assert_allclose(
-        agent._plan_penalty(sequences).numpy(), [0.0, 100.0 * 0.25 * agent.action_dim], rtol=1e-5
-    )
+    value = torch.tensor([-3.0, 1.0])
+    expected = [0.0, 100.0 * 0.25 * agent.action_dim]
+    np.testing.assert_allclose(agent._plan_penalty(sequences, value).numpy(), expected, rtol=1e-5)
+    # in units of the candidates' mean |value| (2 here), and so blind to the reward's scale
+    agent.cfg = dataclasses.replace(agent.cfg, mpc_ref_scale="value")
+    for scale in (1.0, 1000.0):
+        np.testing.assert_allclose(
+            agent._plan_penalty(sequences, scale * value).numpy() / scale,
+            [2.0 * e for e in expected],
+            rtol=1e-5,
+        )
     with pytest.raises(ConfigError, match="mpc_ref_coef"):
         agent_on(mpc_ref_coef=-1.0)
+    with pytest.raises(ConfigError, match="mpc_ref_scale"):
+        agent_on(mpc_ref_scale="q")
 
 
 def test_seed_phase_acts_with_the_fused_experts():
@@ -311,15 +323,10 @@ def test_train_cli_runs_metaworld_on_the_door_end_to_end(tmp_path):
     assert steps == sorted(set(steps)) and steps[-1] >= 140
 
 
-def test_gate_prior_probe_trains_fresh_gates_whose_kl_to_the_plan_shrinks_with_c(tmp_path, capsys):
-    import importlib.util
-    import re
-    from pathlib import Path
-
-    tool = Path(__file__).resolve().parents[1] / "tools" / "gate_prior_probe.py"
-    spec = importlib.util.spec_from_file_location("gate_prior_probe", tool)
-    probe = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(probe)
+def test_gate_prior_probe_trains_fresh_gates_whose_kl_to_the_plan_shrinks_with_c(
+    tmp_path, capsys, load_tool
+):
+    probe = load_tool("gate_prior_probe")
     agent = agent_on(gym.make("HWM-Door-v0"), planner="embedding", gate_prior="plan")
     agent.learn(90)
     agent.save(tmp_path / "checkpoint")
@@ -329,3 +336,20 @@ def test_gate_prior_probe_trains_fresh_gates_whose_kl_to_the_plan_shrinks_with_c
     assert len(kl) == 3 and kl[2] < kl[1]  # checkpoint's gate, then c = 0 and c = 10
     with pytest.raises(SystemExit):
         probe.main([str(tmp_path), "--steps", "0"])
+
+
+def test_mppi_reference_probe_reports_ranks_the_reference_and_each_coef(
+    tmp_path, capsys, load_tool
+):
+    probe = load_tool("mppi_reference_probe")
+    agent = agent_on(gym.make("HWM-Door-v0"), planner="embedding", gate_prior="plan")
+    agent.learn(90)
+    agent.save(tmp_path / "checkpoint")
+    args = ["--episodes", "1", "--max-episode-steps", "100", "--coefs", "30", "--scale", "value"]
+    probe.main([str(tmp_path), *args])
+    out = capsys.readouterr().out
+    rank = re.search(r"candidates \(last iteration\): median (\d+)", out)
+    assert rank and 1 <= int(rank.group(1)) <= agent.cfg.num_samples
+    assert re.search(r"mean \|value\| [0-9.]+", out) and "a_ref alone" in out
+    returns = re.search(r"mpc_ref_coef 30 \(value\): return ([0-9.]+)", out)
+    assert returns and float(returns.group(1)) > 0

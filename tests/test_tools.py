@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -22,14 +21,6 @@ def _git(repo: Path, *args: str) -> str:
     return subprocess.run(
         ["git", *args], cwd=repo, check=True, capture_output=True, text=True
     ).stdout
-
-
-def _load_tool(name: str):
-    """A script of tools/ as a module (tools/ is not a package)."""
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tools" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _snapshot(repo: Path) -> subprocess.CompletedProcess:
@@ -68,8 +59,10 @@ def test_snapshot_stages_verified_checkpoints_of_unfinished_jobs_only(tmp_path):
     )
 
 
-def test_snapshot_refuses_a_checkpoint_that_does_not_match_its_record(tmp_path, monkeypatch):
-    snapshot_runs = _load_tool("snapshot_runs")
+def test_snapshot_refuses_a_checkpoint_that_does_not_match_its_record(
+    tmp_path, monkeypatch, load_tool
+):
+    snapshot_runs = load_tool("snapshot_runs")
     monkeypatch.setattr(snapshot_runs, "RETRIES", 2)
     monkeypatch.setattr(snapshot_runs.time, "sleep", lambda _: None)
     folder = tmp_path / "job"
@@ -93,7 +86,7 @@ def test_reference_runs_script_refuses_an_unknown_lane(tmp_path):
 
 
 def test_submission_size_counts_a_replaced_binary_twice_and_fails_over_the_margin(
-    tmp_path, monkeypatch, capsys
+    tmp_path, monkeypatch, capsys, load_tool
 ):
     repo = tmp_path / "repo"
     repo.mkdir()
@@ -112,7 +105,7 @@ def test_submission_size_counts_a_replaced_binary_twice_and_fails_over_the_margi
         _git(repo, "commit", "-qm", "checkpoint")
     (repo / "notes.txt").write_text("staged\n")
     _git(repo, "add", "notes.txt")
-    tool = _load_tool("submission_size")
+    tool = load_tool("submission_size")
     monkeypatch.chdir(repo)
     assert tool.session_base() == base  # the reflog's oldest entry of main
     assert tool.main([]) == 0
@@ -132,12 +125,14 @@ def test_submission_size_counts_a_replaced_binary_twice_and_fails_over_the_margi
         tool.main(["not-a-commit"])
 
 
-def test_door_probe_holds_the_latch_open_only_when_asked_and_validates_its_inputs(capsys):
+def test_door_probe_holds_the_latch_open_only_when_asked_and_validates_its_inputs(
+    capsys, load_tool
+):
     import gymnasium as gym
 
     import hwm_envs  # noqa: F401
 
-    probe = _load_tool("door_probe")
+    probe = load_tool("door_probe")
     env = gym.make("HWM-Door-v0")
     hinge = env.unwrapped.task._door_v
 

@@ -4,7 +4,8 @@ On a checkpoint, over seeded evaluation episodes (the leaderboard's seeds), this
 1. the rank of the exact a_ref candidate among MPPI's samples by the model's value estimate,
    how often it is an elite, and the distance ‖a − a_ref‖ of the action taken;
 2. a_ref alone, with the run's learned gate (no TD-MPC2 at act time);
-3. the evaluation return with `mpc_ref_coef` = c at act time, for each `--coefs` value.
+3. the evaluation return with `mpc_ref_coef` = c at act time, for each `--coefs` value (in the
+   units of `--scale`: absolute, or the candidates' mean |value|, `mpc_ref_scale`).
 
     python tools/mppi_reference_probe.py zoo/results/reference/door/metaworld/door/seed0 \
         --env HWM-Door-v0 --episodes 3 --coefs 0 0.3 1 3 10
@@ -38,7 +39,7 @@ def candidate_ranks(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
     agent._value = spy
     agent.bind(env)
     exact = agent.cfg.num_pi_trajs  # the first expert candidate is a_ref itself
-    ranks, distances = [], []
+    ranks, distances, scales = [], [], []
     for k in range(episodes):
         obs, _ = env.reset(seed=EVAL_SEED + k)
         agent.reset()
@@ -49,6 +50,7 @@ def candidate_ranks(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
             action = agent._guided_action(obs, ref, deterministic=True)
             order = torch.argsort(values[-1], descending=True)
             ranks.append(int((order == exact).nonzero()[0]) + 1)
+            scales.append(float(values[-1].abs().mean()))
             distances.append(float(np.linalg.norm(action - ref.a_ref)))
             obs, _, terminated, truncated, _ = env.step(agent.rescaler.to_env(action))
             done = terminated or truncated
@@ -58,7 +60,8 @@ def candidate_ranks(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
         f"a_ref's rank among MPPI's {agent.cfg.num_samples} candidates (last iteration): "
         f"median {np.median(ranks_arr):.0f}, an elite (top {agent.cfg.num_elites}) in "
         f"{np.mean(ranks_arr <= agent.cfg.num_elites):.0%} of {len(ranks)} steps; "
-        f"‖a − a_ref‖ mean {np.mean(distances):.2f}"
+        f"‖a − a_ref‖ mean {np.mean(distances):.2f}; the candidates' mean |value| "
+        f"{np.median(scales):.1f} (median over steps)"
     )
 
 
@@ -79,25 +82,31 @@ def reference_alone(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
     )
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("job", type=Path, help="a job folder holding checkpoint.*")
     parser.add_argument("--env", default="HWM-Door-v0")
     parser.add_argument("--episodes", type=int, default=3)
+    parser.add_argument("--max-episode-steps", type=int, default=None, help="default: the env's")
     parser.add_argument("--coefs", nargs="*", type=float, default=[0.0, 1.0])
-    args = parser.parse_args()
+    parser.add_argument("--scale", choices=["absolute", "value"], default="absolute")
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    agent = MetaWorldAgent.load(args.job / "checkpoint", gym.make(args.env))
+
+    def make() -> gym.Env:
+        return gym.make(args.env, max_episode_steps=args.max_episode_steps)
+
+    agent = MetaWorldAgent.load(args.job / "checkpoint", make())
     print(f"{args.job}: {agent.num_timesteps} steps")
-    candidate_ranks(agent, gym.make(args.env), args.episodes)
-    reference_alone(agent, gym.make(args.env), args.episodes)
+    candidate_ranks(agent, make(), args.episodes)
+    reference_alone(agent, make(), args.episodes)
     config = agent.cfg
     for coef in args.coefs:
-        agent.cfg = dataclasses.replace(config, mpc_ref_coef=coef)
-        result = agent.evaluate(gym.make(args.env), args.episodes, seed=EVAL_SEED)
+        agent.cfg = dataclasses.replace(config, mpc_ref_coef=coef, mpc_ref_scale=args.scale)
+        result = agent.evaluate(make(), args.episodes, seed=EVAL_SEED)
         print(
-            f"mpc_ref_coef {coef:g}: return {result.mean_return:.1f} ± {result.std_return:.1f}, "
-            f"length {np.mean(result.lengths):.0f}",
+            f"mpc_ref_coef {coef:g} ({args.scale}): return {result.mean_return:.1f} ± "
+            f"{result.std_return:.1f}, length {np.mean(result.lengths):.0f}",
             flush=True,
         )
     agent.cfg = config

@@ -12,7 +12,8 @@ bindings and completion predicates; `hwm_agents.semantic`). Per step:
    (a_ref stored with each transition), MPPI weighs `expert_trajs` fused-expert sequences
    (a_ref held over the horizon, exactly and with noise) beside π's and its Gaussian's, and the
    seed phase acts with a_ref plus noise instead of uniform random actions; with
-   `mpc_ref_coef` = c > 0, MPPI's objective also pays c · mean_t ‖a_t − a_ref‖² (off by default).
+   `mpc_ref_coef` = c > 0, MPPI's objective also pays c · mean_t ‖a_t − a_ref‖² (off by default;
+   `mpc_ref_scale="value"` multiplies c by the candidates' mean |value|).
 
 The gate trains after each TD-MPC2 update on the same batch: it maximizes the critic's Q at
 the a_ref its p would have produced at the replayed states (`gate.gate_loss`: −Q/S +
@@ -218,12 +219,15 @@ class MetaWorldAgent(TDMPC2):
         )
         return seqs.clamp_(-1, 1)
 
-    def _plan_penalty(self, actions: torch.Tensor) -> torch.Tensor | None:
-        """c · mean_t ‖a_t − a_ref‖² for each candidate sequence (H, n, A) → (n,)."""
+    def _plan_penalty(self, actions: torch.Tensor, value: torch.Tensor) -> torch.Tensor | None:
+        """c · mean_t ‖a_t − a_ref‖² for each candidate sequence (H, n, A) → (n,); with
+        `mpc_ref_scale="value"` times mean_n |value_n|, the candidates' own value scale."""
         coef, ref = self.cfg.mpc_ref_coef, self._reference
         if coef == 0 or ref is None:
             return None
         a_ref = torch.as_tensor(ref.a_ref, device=actions.device)
+        if self.cfg.mpc_ref_scale == "value":
+            coef = coef * value.abs().mean()
         return coef * (actions.float() - a_ref).pow(2).sum(-1).mean(0)
 
     def _guided_action(self, obs: np.ndarray, ref: Reference, deterministic: bool) -> np.ndarray:

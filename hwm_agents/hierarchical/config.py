@@ -60,6 +60,10 @@ class MetaWorldConfig(TDMPC2Config):
     # c of the MPC objective's −c·mean_t ‖a_t − a_ref‖² (the paper's "a_ref is incorporated into
     # the optimization objective", read as MPPI's); 0: off, the paper's λ then acts on π only
     mpc_ref_coef: float = 0.0
+    # "value": c is in units of the candidates' mean |value| (per planning iteration), as TD3+BC
+    # divides its Q term by mean |Q| (Fujimoto & Gu 2021): the pull keeps its weight against the
+    # value as returns grow, and does not depend on the reward's scale
+    mpc_ref_scale: Literal["absolute", "value"] = "absolute"
     seed_guidance: bool = True
     # std of the noise on a_ref in the seed phase. Small, because the experts act in a narrow band
     # (stand: 0.3 of the joint range): held 300 steps on HWM-Stand, a_ref + N(0, σ²) stays up

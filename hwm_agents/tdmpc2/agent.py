@@ -222,7 +222,7 @@ class TDMPC2(ReplayAgent):
                 actions[:, fixed:] = (mean.unsqueeze(1) + std.unsqueeze(1) * noise).clamp(-1, 1)
                 value = self._value(z, actions, self._randn(n, self.action_dim), self._pair())
                 value = value.float().nan_to_num(0.0)
-                penalty = self._plan_penalty(actions)
+                penalty = self._plan_penalty(actions, value)
                 if penalty is not None:
                     value = value - penalty
                 elite_value, elite_idx = value.topk(n_elites)
@@ -247,9 +247,9 @@ class TDMPC2(ReplayAgent):
         experts); None here."""
         return None
 
-    def _plan_penalty(self, actions: torch.Tensor) -> torch.Tensor | None:
-        """A cost (n,) MPPI subtracts from each candidate's value (the MetaWorld agent's distance
-        to a_ref); None here."""
+    def _plan_penalty(self, actions: torch.Tensor, value: torch.Tensor) -> torch.Tensor | None:
+        """A cost (n,) MPPI subtracts from each candidate's value (n,) (the MetaWorld agent's
+        distance to a_ref); None here."""
         return None
 
     @torch.no_grad()
