@@ -30,7 +30,9 @@ TOLERANCE = 0.05  # of the task's success bar: 40 return on stand, 30 on door
 def steps_to_convergence(steps: list[int], returns: list[float], bar: float) -> int | None:
     """The leaderboard's one definition of steps to convergence (README, "Leaderboard").
 
-    1. The first evaluation step at which the mean evaluation return reaches the success bar.
+    1. The first evaluation step from which the mean evaluation return stays at or above the
+       success bar through the last evaluation: a run that reached the bar and fell back (the
+       MetaWorld variants start above the door's bar from their experts) has not converged there.
     2. Otherwise the first step from which the trailing 3-evaluation moving average of the
        return stays within 5% of the bar (40 on stand) of its final value, provided that
        plateau spans at least two evaluations and lies more than that above the first
@@ -41,9 +43,11 @@ def steps_to_convergence(steps: list[int], returns: list[float], bar: float) -> 
     """
     if len(steps) != len(returns):
         raise ValueError(f"{len(steps)} steps but {len(returns)} returns")
-    for step, value in zip(steps, returns, strict=True):
-        if value >= bar:
-            return step
+    above = len(returns)
+    while above > 0 and returns[above - 1] >= bar:
+        above -= 1
+    if above < len(returns):
+        return steps[above]
     if len(returns) < SMOOTHING + 1:
         return None
     smooth = [
@@ -327,8 +331,8 @@ def format_markdown(table: dict[str, Any]) -> str:
 NOTES = """
 Return: the mean evaluation return of the run's last evaluation (deterministic actions, fixed
 seeds), then mean ± std over seeds (no ± with one seed). Success: the share of those episodes
-whose return reached the task's bar. Steps to convergence: the first evaluation at which the
-mean return reaches the bar, else the first step from which the 3-evaluation moving average
+whose return reached the task's bar. Steps to convergence: the first evaluation from which the
+mean return stays at or above the bar, else the first step from which the 3-evaluation moving average
 stays within 5% of the bar of its final value (at least two evaluations in that plateau, which
 must lie more than that above the first evaluation), else "—"; averaged over the seeds that
 converged ("(k/n)": only k of n did). Only finished runs count; "(partial, 20k/50k)" marks a
