@@ -273,7 +273,8 @@ def test_presets_load_and_expand(tmp_path):
     no_gate = next(j for j in door if j.entry == "metaworld_no_gate")
     assert no_gate.overrides["alpha"] == 1.0 and no_gate.overrides["model_size"] == "1M"
     anchored = next(j for j in door if j.entry == "metaworld_anchored")
-    assert anchored.overrides["mpc_ref_coef"] == 1.0 and anchored.overrides["planning"] == "cpu"
+    assert anchored.overrides["mpc_ref_coef"] == 0.3 and anchored.overrides["planning"] == "cpu"
+    assert anchored.overrides["mpc_ref_scale"] == "value"
     assert anchored.overrides["gate_prior"] == "plan"
 
 

@@ -1,11 +1,12 @@
 """Where a trained MetaWorld agent's MPPI puts a_ref, and what a_ref in its objective would do.
 
 On a checkpoint, over seeded evaluation episodes (the leaderboard's seeds), this reports:
-1. the rank of the exact a_ref candidate among MPPI's samples by the model's value estimate,
-   how often it is an elite, and the distance ‖a − a_ref‖ of the action taken;
+1. with the run's own config: the evaluation return, the rank of the exact a_ref candidate
+   among MPPI's samples by the model's value estimate, how often it is an elite, the distance
+   ‖a − a_ref‖ of the action taken and the candidates' mean |value|;
 2. a_ref alone, with the run's learned gate (no TD-MPC2 at act time);
-3. the evaluation return with `mpc_ref_coef` = c at act time, for each `--coefs` value (in the
-   units of `--scale`: absolute, or the candidates' mean |value|, `mpc_ref_scale`).
+3. the same as 1. with `mpc_ref_coef` = c at act time, for each `--coefs` value (in the units
+   of `--scale`: absolute, or the candidates' mean |value|, `mpc_ref_scale`).
 
     python tools/mppi_reference_probe.py zoo/results/reference/door/metaworld/door/seed0 \
         --env HWM-Door-v0 --episodes 3 --coefs 0 0.3 1 3 10
@@ -27,7 +28,8 @@ from hwm_agents.hierarchical import MetaWorldAgent
 from hwm_zoo.train import EVAL_SEED
 
 
-def candidate_ranks(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
+def guided_episodes(agent: MetaWorldAgent, env: gym.Env, episodes: int, label: str) -> None:
+    """The agent's own evaluation episodes (as `evaluate`), watching MPPI's last iteration."""
     values: list[torch.Tensor] = []
     estimate = agent._value
 
@@ -39,29 +41,36 @@ def candidate_ranks(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
     agent._value = spy
     agent.bind(env)
     exact = agent.cfg.num_pi_trajs  # the first expert candidate is a_ref itself
-    ranks, distances, scales = [], [], []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=EVAL_SEED + k)
-        agent.reset()
-        done = False
-        while not done:
-            values.clear()
-            ref = agent.fuse(agent._acting_guide, obs)
-            action = agent._guided_action(obs, ref, deterministic=True)
-            order = torch.argsort(values[-1], descending=True)
-            ranks.append(int((order == exact).nonzero()[0]) + 1)
-            scales.append(float(values[-1].abs().mean()))
-            distances.append(float(np.linalg.norm(action - ref.a_ref)))
-            obs, _, terminated, truncated, _ = env.step(agent.rescaler.to_env(action))
-            done = terminated or truncated
-    agent._value = estimate
+    ranks, distances, scales, returns, lengths = [], [], [], [], []
+    try:
+        for k in range(episodes):
+            obs, _ = env.reset(seed=EVAL_SEED + k)
+            agent.reset()
+            done, total, length = False, 0.0, 0
+            while not done:
+                values.clear()
+                ref = agent.fuse(agent._acting_guide, obs)
+                action = agent._guided_action(obs, ref, deterministic=True)
+                order = torch.argsort(values[-1], descending=True)
+                ranks.append(int((order == exact).nonzero()[0]) + 1)
+                scales.append(float(values[-1].abs().mean()))
+                distances.append(float(np.linalg.norm(action - ref.a_ref)))
+                obs, reward, terminated, truncated, _ = env.step(agent.rescaler.to_env(action))
+                total, length = total + float(reward), length + 1
+                done = terminated or truncated
+            returns.append(total)
+            lengths.append(length)
+    finally:
+        agent._value = estimate
     ranks_arr = np.array(ranks)
     print(
-        f"a_ref's rank among MPPI's {agent.cfg.num_samples} candidates (last iteration): "
-        f"median {np.median(ranks_arr):.0f}, an elite (top {agent.cfg.num_elites}) in "
-        f"{np.mean(ranks_arr <= agent.cfg.num_elites):.0%} of {len(ranks)} steps; "
-        f"‖a − a_ref‖ mean {np.mean(distances):.2f}; the candidates' mean |value| "
-        f"{np.median(scales):.1f} (median over steps)"
+        f"{label}: return {np.mean(returns):.1f} ± {np.std(returns):.1f}, length "
+        f"{np.mean(lengths):.0f}; a_ref's rank among MPPI's {agent.cfg.num_samples} candidates "
+        f"(last iteration): median {np.median(ranks_arr):.0f}, an elite (top "
+        f"{agent.cfg.num_elites}) in {np.mean(ranks_arr <= agent.cfg.num_elites):.0%} of "
+        f"{len(ranks)} steps; ‖a − a_ref‖ mean {np.mean(distances):.2f}; the candidates' mean "
+        f"|value| {np.median(scales):.1f} (median over steps)",
+        flush=True,
     )
 
 
@@ -98,18 +107,18 @@ def main(argv: list[str] | None = None) -> None:
 
     agent = MetaWorldAgent.load(args.job / "checkpoint", make())
     print(f"{args.job}: {agent.num_timesteps} steps")
-    candidate_ranks(agent, make(), args.episodes)
+    own = agent.cfg
+    guided_episodes(
+        agent,
+        make(),
+        args.episodes,
+        f"the run's own MPPI (mpc_ref_coef {own.mpc_ref_coef:g}, {own.mpc_ref_scale})",
+    )
     reference_alone(agent, make(), args.episodes)
-    config = agent.cfg
     for coef in args.coefs:
-        agent.cfg = dataclasses.replace(config, mpc_ref_coef=coef, mpc_ref_scale=args.scale)
-        result = agent.evaluate(make(), args.episodes, seed=EVAL_SEED)
-        print(
-            f"mpc_ref_coef {coef:g} ({args.scale}): return {result.mean_return:.1f} ± "
-            f"{result.std_return:.1f}, length {np.mean(result.lengths):.0f}",
-            flush=True,
-        )
-    agent.cfg = config
+        agent.cfg = dataclasses.replace(own, mpc_ref_coef=coef, mpc_ref_scale=args.scale)
+        guided_episodes(agent, make(), args.episodes, f"mpc_ref_coef {coef:g} ({args.scale})")
+    agent.cfg = own
 
 
 if __name__ == "__main__":
