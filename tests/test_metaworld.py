@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import re
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -323,30 +324,36 @@ def test_train_cli_runs_metaworld_on_the_door_end_to_end(tmp_path):
     assert steps == sorted(set(steps)) and steps[-1] >= 140
 
 
-def test_gate_prior_probe_trains_fresh_gates_whose_kl_to_the_plan_shrinks_with_c(
-    tmp_path, capsys, load_tool
-):
-    probe = load_tool("gate_prior_probe")
+@pytest.fixture(scope="module")
+def door_checkpoint(tmp_path_factory) -> tuple[Path, MetaWorldAgent]:
+    """A job folder with a 90-step anchored agent's checkpoint on the door (for the tools)."""
+    folder = tmp_path_factory.mktemp("door_job")
     agent = agent_on(gym.make("HWM-Door-v0"), planner="embedding", gate_prior="plan")
     agent.learn(90)
-    agent.save(tmp_path / "checkpoint")
-    probe.main([str(tmp_path), "--coefs", "0", "10", "--steps", "100"])
+    agent.save(folder / "checkpoint")
+    return folder, agent
+
+
+def test_gate_prior_probe_trains_fresh_gates_whose_kl_to_the_plan_shrinks_with_c(
+    door_checkpoint, capsys, load_tool
+):
+    probe = load_tool("gate_prior_probe")
+    folder, _ = door_checkpoint
+    probe.main([str(folder), "--coefs", "0", "10", "--steps", "100"])
     out = capsys.readouterr().out
     kl = [float(v) for v in re.findall(r"KL\(p ‖ w\) ([0-9.]+)", out)]
     assert len(kl) == 3 and kl[2] < kl[1]  # checkpoint's gate, then c = 0 and c = 10
     with pytest.raises(SystemExit):
-        probe.main([str(tmp_path), "--steps", "0"])
+        probe.main([str(folder), "--steps", "0"])
 
 
 def test_mppi_reference_probe_reports_ranks_the_reference_and_each_coef(
-    tmp_path, capsys, load_tool
+    door_checkpoint, capsys, load_tool
 ):
     probe = load_tool("mppi_reference_probe")
-    agent = agent_on(gym.make("HWM-Door-v0"), planner="embedding", gate_prior="plan")
-    agent.learn(90)
-    agent.save(tmp_path / "checkpoint")
+    folder, agent = door_checkpoint
     args = ["--episodes", "1", "--max-episode-steps", "100", "--coefs", "30", "--scale", "value"]
-    probe.main([str(tmp_path), *args])
+    probe.main([str(folder), *args])
     out = capsys.readouterr().out
     rank = re.search(r"candidates \(last iteration\): median (\d+)", out)
     assert rank and 1 <= int(rank.group(1)) <= agent.cfg.num_samples
