@@ -10,8 +10,8 @@
 #   TD3+BC divides its Q term by mean |Q|). Without it MPPI's untrained value estimate picks
 #   candidates far from a_ref: the paper's agent falls within 15 steps at step 0, and at 50k
 #   steps (four-expert library) its critic still ranked the exact a_ref candidate at a median
-#   77th of 128 (tools/mppi_reference_probe.py). The first two runs paid a fixed 1 · ‖·‖²: they
-#   fell from 844.2 at step 0 to 286.2 (5k) and 158.6 (10k) as the critic's values grew (the
+#   77th of 128 (tools/mppi_reference_probe.py). Its run with the gate held (below) paid a fixed
+#   1 · ‖·‖²: it fell from 844.2 at step 0 to 286.2 (5k) and 158.6 (10k) as the values grew (the
 #   candidates' mean |value| was 40 at 10k), and on that 10k checkpoint the value-scaled
 #   coefficient 0.03 / 0.1 / 0.3 gives 316.6 / 525.6 / 833.8 (3 episodes; zoo/results/
 #   reference/door/superseded/metaworld_anchored_abs1/mppi_probe_10k.txt): 0.3 is the smallest
