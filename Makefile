@@ -29,9 +29,10 @@ leaderboard: $(STAMP)
 demo: $(STAMP)
 	$(PY) -m hwm_envs.demo --out videos
 
+# one worker per core, each test file on one worker (its module fixtures are built once)
 test: $(STAMP)
 	$(PY) -m ruff check .
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto --dist loadfile
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
