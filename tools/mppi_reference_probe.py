@@ -41,32 +41,27 @@ def guided_episodes(agent: MetaWorldAgent, env: gym.Env, episodes: int, label: s
     agent._value = spy
     agent.bind(env)
     exact = agent.cfg.num_pi_trajs  # the first expert candidate is a_ref itself
-    ranks, distances, scales, returns, lengths = [], [], [], [], []
+    ranks, distances, scales = [], [], []
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        values.clear()
+        ref = agent.fuse(agent._acting_guide, obs)
+        action = agent._guided_action(obs, ref, deterministic=True)
+        order = torch.argsort(values[-1], descending=True)
+        ranks.append(int((order == exact).nonzero()[0]) + 1)
+        scales.append(float(values[-1].abs().mean()))
+        distances.append(float(np.linalg.norm(action - ref.a_ref)))
+        return agent.rescaler.to_env(action)
+
     try:
-        for k in range(episodes):
-            obs, _ = env.reset(seed=EVAL_SEED + k)
-            agent.reset()
-            done, total, length = False, 0.0, 0
-            while not done:
-                values.clear()
-                ref = agent.fuse(agent._acting_guide, obs)
-                action = agent._guided_action(obs, ref, deterministic=True)
-                order = torch.argsort(values[-1], descending=True)
-                ranks.append(int((order == exact).nonzero()[0]) + 1)
-                scales.append(float(values[-1].abs().mean()))
-                distances.append(float(np.linalg.norm(action - ref.a_ref)))
-                obs, reward, terminated, truncated, _ = env.step(agent.rescaler.to_env(action))
-                total, length = total + float(reward), length + 1
-                done = terminated or truncated
-            returns.append(total)
-            lengths.append(length)
+        result = run_episodes(env, act, episodes, EVAL_SEED, reset=agent.reset)
     finally:
         agent._value = estimate
     ranks_arr = np.array(ranks)
     print(
-        f"{label}: return {np.mean(returns):.1f} ± {np.std(returns):.1f}, length "
-        f"{np.mean(lengths):.0f}; a_ref's rank among MPPI's {agent.cfg.num_samples} candidates "
-        f"(last iteration): median {np.median(ranks_arr):.0f}, an elite (top "
+        f"{label}: return {result.mean_return:.1f} ± {result.std_return:.1f}, length "
+        f"{np.mean(result.lengths):.0f}; a_ref's rank among MPPI's {agent.cfg.num_samples} "
+        f"candidates (last iteration): median {np.median(ranks_arr):.0f}, an elite (top "
         f"{agent.cfg.num_elites}) in {np.mean(ranks_arr <= agent.cfg.num_elites):.0%} of "
         f"{len(ranks)} steps; ‖a − a_ref‖ mean {np.mean(distances):.2f}; the candidates' mean "
         f"|value| {np.median(scales):.1f} (median over steps)",
