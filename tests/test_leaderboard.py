@@ -264,7 +264,9 @@ def test_presets_load_and_expand(tmp_path):
     assert tdmpc2.folder == tmp_path / "tdmpc2" / "stand" / "seed0"
     paper = plan_jobs(load_preset("paper"), tmp_path)
     assert len(paper) == 8 * 4 * 3 and {j.steps for j in paper} == {2_000_000}
-    assert len(plan_jobs(load_preset("cpu"), tmp_path)) == 5 * 2
+    cpu = plan_jobs(load_preset("cpu"), tmp_path)
+    assert len(cpu) == 6 * 2
+    assert [j.overrides["planning"] for j in cpu if j.entry == "metaworld_anchored"] == ["cpu"] * 2
     door = plan_jobs(load_preset("door"), tmp_path)
     assert len(door) == 9 * 3
     assert {j.agent for j in door} == {"metaworld", "tdmpc2", "dreamerv3", "sac", "ppo"}
