@@ -1,6 +1,7 @@
-# What a 2-core CPU machine can do in about a day: 12 jobs, the 8 model-based ones ~4 h each
-# on one thread (TD-MPC2 1M with CPU planning ~3.5-4, DreamerV3-lite small ~2.5-3 env steps/s,
-# measured from the reference runs' logs), two at a time: ~17 h (estimated, not timed end to end).
+# What a 2-core CPU machine can do in about a day: 12 jobs, two at a time. The 8 model-based
+# ones take 4-8 h each on one thread (TD-MPC2 1M with CPU planning ~3.5-4 env steps/s,
+# DreamerV3-lite small 1.5-2.9 beside another job: its stand run took 8.1 h), SAC and PPO under
+# an hour each: ~20 h in all (estimated from the reference runs' logs, not timed end to end).
 # Add seeds with --seeds 0 1 2 on a larger machine (more cores run more jobs at once: --workers).
 description: >-
   50k steps for the model-based agents (HumanoidBench trains 2M): early learning, not
