@@ -75,9 +75,9 @@ def test_instruction_set_covers_every_task_and_category() -> None:
 
 @pytest.mark.parametrize("split", ["dev", "heldout"])
 def test_accuracy_on_the_instruction_set(results, split: str) -> None:
-    # Measured 100% on both splits but 4/5 plans of heldout misleading (README, "Accuracy and
-    # speed"); the bars leave room for a changed paraphrase in hwm_envs without letting a broken
-    # planner through.
+    # Measured 100% on both splits but 4/5 plans of heldout misleading (docs/semantic-planner.md,
+    # "Accuracy and speed"); the bars leave room for a changed paraphrase in hwm_envs without
+    # letting a broken planner through.
     print("\n" + format_table(accuracy_table(results)))
     assert _rate(results, split, "paraphrase", "top1") >= 0.9
     assert _rate(results, split, "paraphrase", "plan") >= 0.9

@@ -117,7 +117,7 @@ def format_table(rows: list[dict[str, Any]]) -> str:
 
 def record_evaluation(rows: list[dict[str, Any]], root: str | Path | None = None) -> None:
     """Write each expert's rows into its model card (`policy.json` meta "evaluation") and
-    rewrite the manifest, so the card carries the table the README shows."""
+    rewrite the manifest, so the card carries the table docs/experts.md shows."""
     from hwm_agents.common.checkpoint import load_checkpoint, save_checkpoint
     from hwm_agents.experts.library import POLICY, library_root, write_manifest
 

@@ -28,7 +28,7 @@ TOLERANCE = 0.05  # of the task's success bar: 40 return on stand, 30 on door
 
 
 def steps_to_convergence(steps: list[int], returns: list[float], bar: float) -> int | None:
-    """The leaderboard's one definition of steps to convergence (README, "Leaderboard").
+    """The leaderboard's one definition of steps to convergence (docs/leaderboard.md, "The table").
 
     1. The first evaluation step from which the mean evaluation return stays at or above the
        success bar through the last evaluation: a run that reached the bar and fell back (the

@@ -8,8 +8,9 @@ default:
   planning: faithful
   # τ 0.05, not the paper's 0.3: our planner's scores are cosine similarities, whose spread
   # makes softmax(s / 0.3) a blend of whole-body skills, and blended actions fall. The plan
-  # alone on the door (tools/plan_alone.py, 10 episodes, README): 92.9 at τ 0.3, 753.1 at
-  # 0.05 (9 of 10 past the 600 bar); on stand and walk τ 0.05 recovers each expert exactly.
+  # alone on the door (tools/plan_alone.py, 10 episodes, docs/metaworld-agent.md, "The plan
+  # alone"): 92.9 at τ 0.3, 753.1 at 0.05 (9 of 10 past the 600 bar); on stand and walk τ 0.05
+  # recovers each expert exactly.
   planner_temperature: 0.05
 stand: {}
 walk: {}

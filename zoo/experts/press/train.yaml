@@ -9,7 +9,8 @@
 # stopped after 802,816 steps, held the hand at the grip but turned the lever at most 0.15 rad.
 # This recipe (try 2) draws the hand 8 cm above the grip (proximity_height), whence pushing down
 # turns the lever: at 2.0M steps it presses past the latch in 10 of 10 episodes (HWM-Door
-# return 363; zoo/results/experts/press_attempt/; README, "A fifth skill, press").
+# return 363; zoo/results/experts/press_attempt/; docs/experts.md, "Two door skills, press and
+# through").
 env_id: HWM-Door-v0
 env_kwargs:
   stand_weight: 0.5      # standing · upright · small_control

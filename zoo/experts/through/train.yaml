@@ -2,9 +2,10 @@
 # The door's last skill: take over from press once the door is ajar, push it open and get
 # through the doorway, standing. Walk and run fall after bursting through from a standing
 # start (tools/door_probe.py --unlatched), and walk taking over from press falls at once
-# (the plan alone, README): no shipped expert has seen press's end states. So every episode
-# starts where press hands over in the plan (start_after: the plan's steps before it), and
-# the reward is HWM-Door's own (its lever and proximity terms are what press earned already).
+# (the plan alone, docs/metaworld-agent.md): no shipped expert has seen press's end states.
+# So every episode starts where press hands over in the plan (start_after: the plan's steps
+# before it), and the reward is HWM-Door's own (its lever and proximity terms are what press
+# earned already).
 # Warm-started from walk (its proprio weights; the door's state starts at zero weight).
 env_id: HWM-Door-v0
 init_from: walk
