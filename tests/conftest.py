@@ -6,6 +6,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import importlib.util
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -16,12 +17,14 @@ TOOLS = Path(__file__).resolve().parents[1] / "tools"
 
 
 @pytest.fixture
-def load_tool() -> Callable[[str], ModuleType]:
-    """A script of tools/ as a module (tools/ is not a package)."""
+def load_tool(monkeypatch) -> Callable[[str], ModuleType]:
+    """A script of tools/ as a module (tools/ is not a package), registered in sys.modules for
+    the test's duration as a script run is (dataclasses look their module up there)."""
 
     def load(name: str) -> ModuleType:
         spec = importlib.util.spec_from_file_location(name, TOOLS / f"{name}.py")
         module = importlib.util.module_from_spec(spec)
+        monkeypatch.setitem(sys.modules, name, module)
         spec.loader.exec_module(module)
         return module
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import re
+import shutil
 from pathlib import Path
 
 import gymnasium as gym
@@ -317,11 +318,18 @@ def test_train_cli_runs_metaworld_on_the_door_end_to_end(tmp_path):
         rows = list(csv.DictReader(f))
     assert rows and "w_tilde_walk" in rows[0]
     assert (out / "result.json").is_file() and (out / "checkpoint.json").is_file()
+    saved = tmp_path / "at120"  # the checkpoint at 120, as a job killed after it would leave it
+    saved.mkdir()
+    for name in ("checkpoint.json", "checkpoint.safetensors", "result.json"):
+        shutil.copy(out / name, saved / name)
     args[args.index("--steps") + 1] = "150"  # resume: steps.csv continues without repeats
     assert main(args) == 0
+    for name in ("checkpoint.json", "checkpoint.safetensors", "result.json"):
+        shutil.copy(saved / name, out / name)  # the logs now hold rows past that checkpoint
+    assert main(args) == 0  # resumed at 120 again: the rows from 120 on are logged once
     with open(out / "steps.csv", newline="") as f:
         steps = [int(r["step"]) for r in csv.DictReader(f)]
-    assert steps == sorted(set(steps)) and steps[-1] >= 140
+    assert steps == sorted(set(steps)) and steps[-1] >= 140 and 120 in steps
 
 
 @pytest.fixture(scope="module")

@@ -181,3 +181,27 @@ def test_door_probe_holds_the_latch_open_only_when_asked_and_validates_its_input
     ):
         with pytest.raises(SystemExit):
             probe.main(bad)
+
+
+def test_episode_phases_finds_where_each_episode_fell(tmp_path, capsys, load_tool):
+    tool = load_tool("episode_phases")
+    (tmp_path / "result.json").write_text(json.dumps({"env_id": "HWM-Door-v0"}))
+    (tmp_path / "train.csv").write_text(  # episode 1 falls at its 30th step, episode 2 runs out
+        "step,episode,return,length\n30,1,12.5,30\n1030,2,840.0,1000\n"
+    )
+    header = "step,plan_step,w_press,w_walk,w_tilde_press,w_tilde_walk\n"
+    walk, press = "0.1,0.9,0.9,0.1", "0.9,0.1,0.1,0.9"  # w̃ disagrees with w: w names the step
+    rows = [f"0,0,{walk}", f"10,0,{walk}", f"20,1,{press}"]  # episode 1: walk, then press
+    rows += [f"30,3,{press}", f"30,0,{walk}", f"500,1,{press}"]  # step 30 twice: the later counts
+    (tmp_path / "steps.csv").write_text(header + "\n".join(rows) + "\n")
+    first, second = tool.read_episodes(tmp_path)
+    assert first.fell and first.phases == ((0, "walk", 0), (1, "press", 20))
+    assert not second.fell and second.phases == ((0, "walk", 0), (1, "press", 470))
+    tool.main([str(tmp_path), "--from-step", "0"])
+    report = capsys.readouterr().out
+    assert "2 episode(s): 1 fell, 1 ran to the limit." in report
+    assert "Falls by the plan step they happened in: 1:press: 1." in report
+    tool.main([str(tmp_path), "--from-step", "30"])
+    assert "1 episode(s): 0 fell" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        tool.main([str(tmp_path / "missing")])

@@ -31,7 +31,11 @@ from hwm_agents.common.provenance import provenance
 from hwm_agents.registry import agent_class
 
 EVAL_SEED = 1_000_000  # evaluation episodes never reuse training seeds
-LOGS = ("train.csv", "eval.csv", "steps.csv")  # per-step CSVs (steps.csv: the MetaWorld agent's)
+# The per-step CSVs, each with how a resume at step n trims it: a row of train.csv or eval.csv
+# carries the step count after the episode or evaluation it logs (those at n were written before
+# the checkpoint), a row of steps.csv (the MetaWorld agent's) the count before the step it logs
+# (the row at n was written after it), so steps.csv keeps only the rows below n.
+LOGS = {"train.csv": 0, "eval.csv": 0, "steps.csv": 1}
 
 
 def run_job(
@@ -78,8 +82,8 @@ def _run_job(
     ckpt = out / "checkpoint"
     if checkpoint_exists(ckpt):
         agent: Agent = cls.load(ckpt, env)
-        for name in LOGS:
-            truncate_log(out / name, agent.num_timesteps)
+        for name, after_checkpoint in LOGS.items():
+            truncate_log(out / name, agent.num_timesteps - after_checkpoint)
         log(f"{out}: resumed at step {agent.num_timesteps}")
         previous = json.loads(result_path.read_text()) if result_path.is_file() else {}
         wall = float(previous.get("wall_s", 0.0))
