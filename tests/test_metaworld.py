@@ -361,8 +361,9 @@ def test_mppi_reference_probe_reports_ranks_the_reference_and_each_coef(
     probe = load_tool("mppi_reference_probe")
     folder, agent = door_checkpoint
     args = ["--episodes", "1", "--max-episode-steps", "100", "--coefs", "30", "--scale", "value"]
-    probe.main([str(folder), *args])
+    probe.main([str(folder), *args, "--seed", "7"])
     out = capsys.readouterr().out
+    assert "episode seeds from 7" in out
     rank = re.search(r"candidates \(last iteration\): median (\d+)", out)
     assert rank and 1 <= int(rank.group(1)) <= agent.cfg.num_samples
     assert re.search(r"mean \|value\| [0-9.]+", out) and "a_ref alone" in out

@@ -1,6 +1,7 @@
 """Where a trained MetaWorld agent's MPPI puts a_ref, and what a_ref in its objective would do.
 
-On a checkpoint, over seeded evaluation episodes (the leaderboard's seeds), this reports:
+On a checkpoint, over seeded evaluation episodes (the leaderboard's seeds, or `--seed`'s: other
+seeds check a choice made on the leaderboard's), this reports:
 1. with the run's own config: the evaluation return, the rank of the exact a_ref candidate
    among MPPI's samples by the model's value estimate, how often it is an elite, the distance
    ‖a − a_ref‖ of the action taken and the candidates' mean |value|;
@@ -28,7 +29,9 @@ from hwm_agents.hierarchical import MetaWorldAgent
 from hwm_zoo.train import EVAL_SEED
 
 
-def guided_episodes(agent: MetaWorldAgent, env: gym.Env, episodes: int, label: str) -> None:
+def guided_episodes(
+    agent: MetaWorldAgent, env: gym.Env, episodes: int, label: str, seed: int = EVAL_SEED
+) -> None:
     """The agent's own evaluation episodes (as `evaluate`), watching MPPI's last iteration."""
     values: list[torch.Tensor] = []
     estimate = agent._value
@@ -54,7 +57,7 @@ def guided_episodes(agent: MetaWorldAgent, env: gym.Env, episodes: int, label: s
         return agent.rescaler.to_env(action)
 
     try:
-        result = run_episodes(env, act, episodes, EVAL_SEED, reset=agent.reset)
+        result = run_episodes(env, act, episodes, seed, reset=agent.reset)
     finally:
         agent._value = estimate
     ranks_arr = np.array(ranks)
@@ -69,7 +72,9 @@ def guided_episodes(agent: MetaWorldAgent, env: gym.Env, episodes: int, label: s
     )
 
 
-def reference_alone(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
+def reference_alone(
+    agent: MetaWorldAgent, env: gym.Env, episodes: int, seed: int = EVAL_SEED
+) -> None:
     agent.bind(env)
     gates = []
 
@@ -78,7 +83,7 @@ def reference_alone(agent: MetaWorldAgent, env: gym.Env, episodes: int) -> None:
         gates.append(ref.p)
         return agent.rescaler.to_env(ref.a_ref)
 
-    result = run_episodes(env, act, episodes, EVAL_SEED, reset=agent.reset)
+    result = run_episodes(env, act, episodes, seed, reset=agent.reset)
     p = {n: round(float(v), 2) for n, v in zip(agent.expert_names, np.mean(gates, 0), strict=True)}
     print(
         f"a_ref alone (learned gate, α {agent.cfg.alpha}): return {result.mean_return:.1f} ± "
@@ -94,6 +99,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--max-episode-steps", type=int, default=None, help="default: the env's")
     parser.add_argument("--coefs", nargs="*", type=float, default=[0.0, 1.0])
     parser.add_argument("--scale", choices=["absolute", "value"], default="absolute")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=EVAL_SEED,
+        help="first episode's seed (default: the leaderboard's)",
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
 
@@ -101,18 +112,20 @@ def main(argv: list[str] | None = None) -> None:
         return gym.make(args.env, max_episode_steps=args.max_episode_steps)
 
     agent = MetaWorldAgent.load(args.job / "checkpoint", make())
-    print(f"{args.job}: {agent.num_timesteps} steps")
+    print(f"{args.job}: {agent.num_timesteps} steps; episode seeds from {args.seed}")
     own = agent.cfg
     guided_episodes(
         agent,
         make(),
         args.episodes,
         f"the run's own MPPI (mpc_ref_coef {own.mpc_ref_coef:g}, {own.mpc_ref_scale})",
+        args.seed,
     )
-    reference_alone(agent, make(), args.episodes)
+    reference_alone(agent, make(), args.episodes, args.seed)
     for coef in args.coefs:
         agent.cfg = dataclasses.replace(own, mpc_ref_coef=coef, mpc_ref_scale=args.scale)
-        guided_episodes(agent, make(), args.episodes, f"mpc_ref_coef {coef:g} ({args.scale})")
+        label = f"mpc_ref_coef {coef:g} ({args.scale})"
+        guided_episodes(agent, make(), args.episodes, label, args.seed)
     agent.cfg = own
 
 
