@@ -361,11 +361,13 @@ def test_mppi_reference_probe_reports_ranks_the_reference_and_each_coef(
     probe = load_tool("mppi_reference_probe")
     folder, agent = door_checkpoint
     args = ["--episodes", "1", "--max-episode-steps", "100", "--coefs", "30", "--scale", "value"]
-    probe.main([str(folder), *args, "--seed", "7"])
+    probe.main([str(folder), *args, "--seed", "7", "--set", "plan_pessimism=1"])
     out = capsys.readouterr().out
-    assert "episode seeds from 7" in out
+    assert "episode seeds from 7; at act time plan_pessimism=1" in out
     rank = re.search(r"candidates \(last iteration\): median (\d+)", out)
     assert rank and 1 <= int(rank.group(1)) <= agent.cfg.num_samples
     assert re.search(r"mean \|value\| [0-9.]+", out) and "a_ref alone" in out
     returns = re.search(r"mpc_ref_coef 30 \(value\): return ([0-9.]+)", out)
     assert returns and float(returns.group(1)) > 0
+    with pytest.raises(SystemExit):
+        probe.main([str(folder), "--set", "no_such_key=1"])

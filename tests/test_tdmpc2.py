@@ -139,6 +139,39 @@ def test_mppi_stays_in_bounds_and_optimizes_a_known_objective():
     torch.testing.assert_close(agent.plan(obs, deterministic=True), action)
 
 
+def test_plan_pessimism_scores_by_the_ensembles_mean_minus_its_spread():
+    with pytest.raises(ValueError, match="plan_pessimism"):
+        TDMPC2Config(plan_pessimism=-1.0)
+    agent = TDMPC2(pendulum(), **TINY, num_q=5, plan_pessimism=2.0, episodic=False)  # no end mask
+    for w in agent.model.Qs.weights:  # non-zero weights so members differ
+        torch.nn.init.normal_(w, std=0.3)
+    seen = []
+    estimate = agent._estimate_value
+
+    def spy(z, actions, noise, members):
+        seen.append(members.tolist())
+        return estimate(z, actions, noise, members)
+
+    agent._value = spy
+    agent.plan(torch.zeros(agent.obs_dim), deterministic=True)
+    assert seen == [list(range(agent.cfg.num_q))] * agent.cfg.iterations  # every member, always
+    z, actions, noise = torch.randn(6, 64), torch.rand(agent.cfg.horizon, 6, 1), torch.randn(6, 1)
+    members = torch.arange(agent.cfg.num_q)
+    agent.model.eval()  # no dropout in the Qs, as in planning
+    agent.cfg = dataclasses.replace(agent.cfg, plan_pessimism=0.0)
+    mean_value = estimate(z, actions, noise, members)
+    agent.cfg = dataclasses.replace(agent.cfg, plan_pessimism=2.0)
+    pessimistic = estimate(z, actions, noise, members)
+    zh = z  # the terminal latent and action, rolled as _estimate_value does
+    for t in range(agent.cfg.horizon):
+        zh = agent.model.dynamics(torch.cat([zh, actions[t]], -1))
+    a, _, _ = agent.model.policy(zh, noise)
+    qs = agent.two_hot.decode(agent.model.Qs(torch.cat([zh, a], -1), members))
+    spread = agent.cfg.discount**agent.cfg.horizon * 2.0 * qs.std(0)
+    assert (spread > 0).all()
+    torch.testing.assert_close(pessimistic, mean_value - spread)
+
+
 def test_update_changes_weights_and_reports_losses():
     agent = TDMPC2(pendulum(), **{**TINY, "seed_steps": 50, "pretrain_updates": 1})
     agent.learn(60)

@@ -8,6 +8,7 @@ seeds check a choice made on the leaderboard's), this reports:
 2. a_ref alone, with the run's learned gate (no TD-MPC2 at act time);
 3. the same as 1. with `mpc_ref_coef` = c at act time, for each `--coefs` value (in the units
    of `--scale`: absolute, or the candidates' mean |value|, `mpc_ref_scale`).
+`--set key=value` changes the config at act time for all of them (e.g. `plan_pessimism=1`).
 
     python tools/mppi_reference_probe.py zoo/results/reference/door/metaworld/door/seed0 \
         --env HWM-Door-v0 --episodes 3 --coefs 0 0.3 1 3 10
@@ -24,6 +25,7 @@ import numpy as np
 import torch
 
 import hwm_envs  # noqa: F401
+from hwm_agents.common.config import ConfigError, parse_overrides
 from hwm_agents.common.evaluation import run_episodes
 from hwm_agents.hierarchical import MetaWorldAgent
 from hwm_zoo.train import EVAL_SEED
@@ -105,6 +107,13 @@ def main(argv: list[str] | None = None) -> None:
         default=EVAL_SEED,
         help="first episode's seed (default: the leaderboard's)",
     )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="act-time config change for every line, e.g. plan_pessimism=1",
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
 
@@ -112,7 +121,12 @@ def main(argv: list[str] | None = None) -> None:
         return gym.make(args.env, max_episode_steps=args.max_episode_steps)
 
     agent = MetaWorldAgent.load(args.job / "checkpoint", make())
-    print(f"{args.job}: {agent.num_timesteps} steps; episode seeds from {args.seed}")
+    try:
+        agent.cfg = dataclasses.replace(agent.cfg, **parse_overrides(args.set))
+    except (ConfigError, TypeError, ValueError) as error:
+        parser.error(f"--set: {error}")
+    changed = f"; at act time {', '.join(args.set)}" if args.set else ""
+    print(f"{args.job}: {agent.num_timesteps} steps; episode seeds from {args.seed}{changed}")
     own = agent.cfg
     guided_episodes(
         agent,

@@ -161,7 +161,8 @@ class TDMPC2(ReplayAgent):
     def _estimate_value(
         self, z: torch.Tensor, actions: torch.Tensor, pi_noise: torch.Tensor, members: torch.Tensor
     ) -> torch.Tensor:
-        """V = Σ_t γ^t R(z_t, a_t) + γ^H avg2 Q(z_H, π(z_H)), masked after a predicted end."""
+        """V = Σ_t γ^t R(z_t, a_t) + γ^H Q(z_H, π(z_H)), masked after a predicted end; Q is the
+        members' mean, minus `plan_pessimism` times their std when that is > 0."""
         cfg, m = self.cfg, self.model
         value = torch.zeros(z.shape[0], device=z.device)
         alive = torch.ones_like(value)
@@ -175,7 +176,10 @@ class TDMPC2(ReplayAgent):
             if m.termination is not None:
                 alive = alive * (m.termination_logit(z) <= 0).float()
         a, _, _ = m.policy(z, pi_noise)
-        q = self.two_hot.decode(m.Qs(torch.cat([z, a], dim=-1), members)).mean(0)
+        qs = self.two_hot.decode(m.Qs(torch.cat([z, a], dim=-1), members))
+        q = qs.mean(0)
+        if cfg.plan_pessimism > 0:
+            q = q - cfg.plan_pessimism * qs.std(0)
         return value + discount * alive * q
 
     @torch.no_grad()
@@ -217,10 +221,12 @@ class TDMPC2(ReplayAgent):
             if self._prev_mean is not None:
                 mean[:-1] = self._prev_mean[1:]
             std = torch.full_like(mean, cfg.max_std)
+            every_q = torch.arange(cfg.num_q, device=self.device)
+            members = self._pair if cfg.plan_pessimism == 0 else lambda: every_q
             for _ in range(cfg.iterations):
                 noise = self._randn(horizon, n - fixed, self.action_dim)
                 actions[:, fixed:] = (mean.unsqueeze(1) + std.unsqueeze(1) * noise).clamp(-1, 1)
-                value = self._value(z, actions, self._randn(n, self.action_dim), self._pair())
+                value = self._value(z, actions, self._randn(n, self.action_dim), members())
                 value = value.float().nan_to_num(0.0)
                 penalty = self._plan_penalty(actions, value)
                 if penalty is not None:

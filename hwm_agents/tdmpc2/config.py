@@ -71,6 +71,10 @@ class TDMPC2Config:
     min_std: float = 0.05
     max_std: float = 2.0
     temperature: float = 0.5
+    # κ ≥ 0: MPPI scores a candidate's terminal Q as mean − κ·std over every Q member, so values
+    # the ensemble disagrees on (off the replayed data) count less; 0 is the official average of
+    # two random members
+    plan_pessimism: float = 0.0
     # data
     seed_steps: int | None = None
     pretrain_updates: int | None = None  # updates run at the end of the seed phase
@@ -108,6 +112,8 @@ class TDMPC2Config:
             raise ValueError(
                 f"latent_dim {self.latent_dim} must be a multiple of simnorm_dim {self.simnorm_dim}"
             )
+        if not self.plan_pessimism >= 0.0:
+            raise ValueError(f"plan_pessimism must be >= 0, got {self.plan_pessimism}")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"tau must be in (0, 1], got {self.tau}")
         if self.discount is not None and not 0.0 < self.discount < 1.0:
