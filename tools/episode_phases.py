@@ -68,7 +68,7 @@ def read_episodes(folder: Path, max_episode_steps: int | None = None) -> list[Ep
     with open(steps_path, newline="") as f:  # a step logged twice (a resume): the later row
         by_step = {int(r["step"]): (int(r["plan_step"]), _expert(r)) for r in csv.DictReader(f)}
     logged = [(step, *by_step[step]) for step in sorted(by_step)]
-    episodes, start, cursor = [], 0, 0
+    episodes, cursor = [], 0
     with open(train, newline="") as f:
         for row in csv.DictReader(f):
             end, length = int(row["step"]), int(row["length"])

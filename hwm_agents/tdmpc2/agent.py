@@ -144,6 +144,13 @@ class TDMPC2(ReplayAgent):
             return torch.arange(2, device=self.device)
         return torch.randperm(self.cfg.num_q, device=self.device, generator=self._generator)[:2]
 
+    def _plan_members(self) -> torch.Tensor:
+        """The Q members one planning iteration's values use: two random ones (the official
+        avg), or every one when `plan_pessimism` needs their spread."""
+        if self.cfg.plan_pessimism == 0:
+            return self._pair()
+        return torch.arange(self.cfg.num_q, device=self.device)
+
     def _q(
         self, z: torch.Tensor, a: torch.Tensor, members: torch.Tensor, **kw: bool
     ) -> torch.Tensor:
@@ -221,12 +228,11 @@ class TDMPC2(ReplayAgent):
             if self._prev_mean is not None:
                 mean[:-1] = self._prev_mean[1:]
             std = torch.full_like(mean, cfg.max_std)
-            every_q = torch.arange(cfg.num_q, device=self.device)
-            members = self._pair if cfg.plan_pessimism == 0 else lambda: every_q
             for _ in range(cfg.iterations):
                 noise = self._randn(horizon, n - fixed, self.action_dim)
                 actions[:, fixed:] = (mean.unsqueeze(1) + std.unsqueeze(1) * noise).clamp(-1, 1)
-                value = self._value(z, actions, self._randn(n, self.action_dim), members())
+                pi_noise = self._randn(n, self.action_dim)
+                value = self._value(z, actions, pi_noise, self._plan_members())
                 value = value.float().nan_to_num(0.0)
                 penalty = self._plan_penalty(actions, value)
                 if penalty is not None:
