@@ -145,7 +145,11 @@ def test_a_job_folder_in_use_is_refused(tmp_path, capsys):
 
 
 def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
-    """A tiny run: checkpoint, curve, resume, publish into a private library copy."""
+    """A tiny run: checkpoint, curve, resume, publish into a private library copy; no folder
+    left in the temp folder (SB3's default logger makes one there per learn() call)."""
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    monkeypatch.setattr("tempfile.tempdir", str(temp))
     root = tmp_path / "experts"
     shutil.copytree(library_root(), root)
     monkeypatch.setattr("hwm_agents.experts.library.library_root", lambda: root)
@@ -176,6 +180,7 @@ def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
     assert main([*common, "--steps", "512"]) == 2  # exists: needs --resume
     assert "--resume" in capsys.readouterr().err
     assert main([*common, "--steps", "1024", "--resume"]) == 0
+    assert not list(temp.glob("SB3-*"))
     assert [int(r["steps"]) for r in _rows(run / "curve.csv")] == [512, 1024]
     record = json.loads((root / "stand" / "policy.json").read_text())
     assert record["tensors"] == "policy.safetensors"

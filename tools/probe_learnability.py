@@ -83,6 +83,8 @@ def main() -> None:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor
 
+    from hwm_agents.sb3.agent import without_log_files
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=1_000_000)
     parser.add_argument("--envs", type=int, default=4)
@@ -114,6 +116,7 @@ def main() -> None:
         verbose=0,
         policy_kwargs={"net_arch": [256, 256], "log_std_init": args.log_std_init},
     )
+    without_log_files(model)
     log = []
     start = time.time()
     while model.num_timesteps < args.steps:

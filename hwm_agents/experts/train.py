@@ -368,6 +368,8 @@ def _train_expert(
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor, VecNormalize
 
+    from hwm_agents.sb3.agent import without_log_files
+
     config = Path(config) if config is not None else recipe_path(name)
     recipe = load_config(
         ExpertRecipe, config, overrides, **({"steps": steps} if steps is not None else {})
@@ -403,6 +405,7 @@ def _train_expert(
         verbose=0,
         policy_kwargs={"net_arch": list(recipe.hidden), "log_std_init": recipe.log_std_init},
     )
+    without_log_files(model)
     wall, best = 0.0, -np.inf
     if resume and checkpoint_exists(state_path):
         tensors, meta = load_checkpoint(state_path)

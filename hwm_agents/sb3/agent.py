@@ -56,6 +56,15 @@ from hwm_agents.common.logging import CSVLogger, Progress
 from hwm_agents.common.normalization import load_normalizer_state, normalizer_state
 from hwm_agents.sb3.config import ACTIVATIONS, SB3PPOConfig, SB3SACConfig
 
+
+def without_log_files(model: BaseAlgorithm) -> BaseAlgorithm:
+    """`model` with a logger that has no outputs. SB3's default logger makes a new
+    $TMPDIR/SB3-<time> folder on every `learn()` call, even at verbose=0; this one prints and
+    writes nothing, and keeps the latest "train/*" values readable in `name_to_value`."""
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
+
+
 RUNTIME_KEYS = ("device", "threads")  # may change between save and load
 BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 META_KEYS = (
@@ -167,9 +176,7 @@ class SB3Agent(Agent):
             verbose=0,
             **cfg.sb3_kwargs(),
         )  # seeds python, numpy, torch, envs
-        # A logger without outputs: nothing is printed or written to a temp folder, and the
-        # latest "train/*" values stay readable for the per-episode metrics.
-        self.model.set_logger(Logger(folder=None, output_formats=[]))
+        without_log_files(self.model)  # its "train/*" values feed the per-episode metrics
         self.num_episodes = 0
 
     def _vectorize(self, env: gym.Env) -> VecEnv:
