@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import math
 import re
 import shutil
 from pathlib import Path
@@ -169,6 +170,43 @@ def test_mpc_ref_coef_puts_a_ref_into_the_planning_objective():
         agent_on(mpc_ref_coef=-1.0)
     with pytest.raises(ConfigError, match="mpc_ref_scale"):
         agent_on(mpc_ref_scale="q")
+
+
+def test_mpc_ref_radius_keeps_every_candidate_and_the_action_near_a_ref():
+    env = stand()
+    obs, _ = env.reset(seed=0)
+    agent = agent_on(env, mpc_ref_radius=0.05)
+    ref = agent.fuse(agent._guide, obs)
+    scored = []
+    estimate = agent._value
+
+    def spy(z, actions, *rest):
+        scored.append(actions.clone())
+        return estimate(z, actions, *rest)
+
+    agent._value = spy
+    for deterministic in (True, False):
+        action = agent._guided_action(obs, ref, deterministic=deterministic)
+        assert np.linalg.norm(action - ref.a_ref) <= 0.05 + 1e-5  # untrained: > 0.5 without
+    a_ref = torch.as_tensor(ref.a_ref)
+    distances = (torch.cat(scored, dim=1) - a_ref).norm(dim=-1)
+    assert distances.max() <= 0.05 + 1e-5 and distances.max() > 0.04  # samples reach the edge
+    # the projection: radial onto the ball, points inside kept, the box respected
+    agent._reference = ref
+    direction = torch.zeros(agent.action_dim)
+    direction[0] = 1.0
+    inside, outside = a_ref + 0.01 * direction, a_ref + 3.0 * direction
+    moved = agent._feasible(torch.stack([inside, outside]))
+    torch.testing.assert_close(moved[0], inside.clamp(-1, 1))
+    box = outside.clamp(-1, 1)
+    expected = a_ref + (box - a_ref) * 0.05 / (box - a_ref).norm()
+    torch.testing.assert_close(moved[1], expected)
+    assert moved.abs().max() <= 1.0
+    agent._reference = None  # no reference (e.g. plain TD-MPC2 acting): the box only
+    torch.testing.assert_close(agent._feasible(outside), outside.clamp(-1, 1))
+    for bad in (0.0, -1.0, math.inf):
+        with pytest.raises(ConfigError, match="mpc_ref_radius"):
+            agent_on(mpc_ref_radius=bad)
 
 
 def test_seed_phase_acts_with_the_fused_experts():

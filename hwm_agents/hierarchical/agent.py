@@ -13,7 +13,8 @@ bindings and completion predicates; `hwm_agents.semantic`). Per step:
    (a_ref held over the horizon, exactly and with noise) beside π's and its Gaussian's, and the
    seed phase acts with a_ref plus noise instead of uniform random actions; with
    `mpc_ref_coef` = c > 0, MPPI's objective also pays c · mean_t ‖a_t − a_ref‖² (off by default;
-   `mpc_ref_scale="value"` multiplies c by the candidates' mean |value|).
+   `mpc_ref_scale="value"` multiplies c by the candidates' mean |value|); with `mpc_ref_radius`
+   = r, MPPI samples and acts only within ‖a_t − a_ref‖ ≤ r (off by default).
 
 The gate trains after each TD-MPC2 update on the same batch: it maximizes the critic's Q at
 the a_ref its p would have produced at the replayed states (`gate.gate_loss`: −Q/S +
@@ -229,6 +230,20 @@ class MetaWorldAgent(TDMPC2):
         if self.cfg.mpc_ref_scale == "value":
             coef = coef * value.abs().mean()
         return coef * (actions.float() - a_ref).pow(2).sum(-1).mean(0)
+
+    def _feasible(self, actions: torch.Tensor) -> torch.Tensor:
+        """In the box, and with `mpc_ref_radius` = r within r of a_ref: a candidate farther away
+        moves radially onto the ball's surface (the box and the ball are convex, a_ref lies in
+        both, so the result stays in the box)."""
+        actions = super()._feasible(actions)
+        radius, ref = self.cfg.mpc_ref_radius, self._reference
+        if radius is None or ref is None:
+            return actions
+        a_ref = torch.as_tensor(ref.a_ref, device=actions.device, dtype=actions.dtype)
+        offset = actions - a_ref
+        norm = offset.float().norm(dim=-1, keepdim=True)
+        shrink = (radius / norm.clamp_min(1e-12)).clamp(max=1.0).to(actions.dtype)
+        return a_ref + offset * shrink
 
     def _guided_action(self, obs: np.ndarray, ref: Reference, deterministic: bool) -> np.ndarray:
         self._reference = ref

@@ -5,8 +5,9 @@ those are the defaults here where TD-MPC2's differ (lr 3e-4, γ from the episode
 ablations of §4.3 are config values: `planner="uniform"` (no semantic planning), `alpha=1.0`
 (no state-aware gate), `guidance_coef=0.0` (no expert guidance of the policy prior), and
 `mppi_guidance=False` / `seed_guidance=False` for the other two uses of the fused experts.
-`mpc_ref_coef` > 0 adds a fourth: a_ref's distance in MPPI's objective, and `gate_prior="plan"`
-starts the gate at the plan's weights instead of uniform (both off by default: not the paper's).
+`mpc_ref_coef` > 0 adds a fourth: a_ref's distance in MPPI's objective, `mpc_ref_radius` a hard
+trust region around a_ref, and `gate_prior="plan"` starts the gate at the plan's weights instead
+of uniform (all off by default: not the paper's).
 """
 
 from __future__ import annotations
@@ -64,6 +65,10 @@ class MetaWorldConfig(TDMPC2Config):
     # divides its Q term by mean |Q| (Fujimoto & Gu 2021): the pull keeps its weight against the
     # value as returns grow, and does not depend on the reward's scale
     mpc_ref_scale: Literal["absolute", "value"] = "absolute"
+    # r of a trust region around a_ref: MPPI samples, scores and acts only in
+    # {a : ‖a_t − a_ref‖ ≤ r} (each candidate moved radially onto it), so the critic is never asked
+    # about, nor the env given, actions far from the experts' data; None: off
+    mpc_ref_radius: float | None = None
     seed_guidance: bool = True
     # std of the noise on a_ref in the seed phase. Small, because the experts act in a narrow band
     # (stand: 0.3 of the joint range): held 300 steps on HWM-Stand, a_ref + N(0, σ²) stays up
@@ -87,6 +92,9 @@ class MetaWorldConfig(TDMPC2Config):
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{key} must be >= 0, got {value}")
+        radius = self.mpc_ref_radius
+        if radius is not None and not (math.isfinite(radius) and radius > 0):
+            raise ValueError(f"mpc_ref_radius must be > 0 (or None: off), got {radius}")
         if not 0.0 <= self.alpha <= 1.0:
             raise ValueError(f"alpha must lie in [0, 1] (1 disables the gate), got {self.alpha}")
         for key in ("stall_steps", "gate_embed_dim"):

@@ -211,7 +211,8 @@ class TDMPC2(ReplayAgent):
             if n_pi:
                 pz = z.expand(n_pi, -1)
                 for t in range(horizon):
-                    actions[t, :n_pi] = m.policy(pz, self._randn(n_pi, self.action_dim))[0]
+                    a = m.policy(pz, self._randn(n_pi, self.action_dim))[0]
+                    actions[t, :n_pi] = self._feasible(a)
                     if t < horizon - 1:
                         pz = m.next(pz, actions[t, :n_pi])
             fixed = n_pi
@@ -222,7 +223,7 @@ class TDMPC2(ReplayAgent):
                     raise ValueError(
                         f"{fixed} fixed candidates leave no room among num_samples={n}"
                     )
-                actions[:, n_pi:fixed] = guide
+                actions[:, n_pi:fixed] = self._feasible(guide)
             z = z.expand(n, -1)
             mean = torch.zeros(horizon, self.action_dim, device=self.device)
             if self._prev_mean is not None:
@@ -230,7 +231,7 @@ class TDMPC2(ReplayAgent):
             std = torch.full_like(mean, cfg.max_std)
             for _ in range(cfg.iterations):
                 noise = self._randn(horizon, n - fixed, self.action_dim)
-                actions[:, fixed:] = (mean.unsqueeze(1) + std.unsqueeze(1) * noise).clamp(-1, 1)
+                actions[:, fixed:] = self._feasible(mean.unsqueeze(1) + std.unsqueeze(1) * noise)
                 pi_noise = self._randn(n, self.action_dim)
                 value = self._value(z, actions, pi_noise, self._plan_members())
                 value = value.float().nan_to_num(0.0)
@@ -252,12 +253,17 @@ class TDMPC2(ReplayAgent):
         if not deterministic:
             action = action + std[0] * self._randn(self.action_dim)
         self._prev_mean = mean
-        return action.clamp(-1, 1)
+        return self._feasible(action)
 
     def _guide_candidates(self) -> torch.Tensor | None:
         """Action sequences (H, k, A) MPPI must weigh besides π's (the MetaWorld agent's fused
         experts); None here."""
         return None
+
+    def _feasible(self, actions: torch.Tensor) -> torch.Tensor:
+        """`actions` (…, A) moved into the set MPPI may sample and act in: [-1, 1]^A here (the
+        MetaWorld agent's trust region around a_ref). Elites, and so MPPI's mean, stay in it."""
+        return actions.clamp(-1, 1)
 
     def _plan_penalty(self, actions: torch.Tensor, value: torch.Tensor) -> torch.Tensor | None:
         """A cost (n,) MPPI subtracts from each candidate's value (n,) (the MetaWorld agent's
