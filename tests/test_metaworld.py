@@ -407,5 +407,8 @@ def test_mppi_reference_probe_reports_ranks_the_reference_and_each_coef(
     assert re.search(r"mean \|value\| [0-9.]+", out) and "a_ref alone" in out
     returns = re.search(r"mpc_ref_coef 30 \(value\): return ([0-9.]+)", out)
     assert returns and float(returns.group(1)) > 0
+    probe.main([str(folder), "--episodes", "1", "--max-episode-steps", "20", "--reference-only"])
+    out = capsys.readouterr().out
+    assert "a_ref alone" in out and "MPPI" not in out and "mpc_ref_coef" not in out
     with pytest.raises(SystemExit):
         probe.main([str(folder), "--set", "no_such_key=1"])

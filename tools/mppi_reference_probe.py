@@ -8,7 +8,8 @@ seeds check a choice made on the leaderboard's), this reports:
 2. a_ref alone, with the run's learned gate (no TD-MPC2 at act time);
 3. the same as 1. with `mpc_ref_coef` = c at act time, for each `--coefs` value (in the units
    of `--scale`: absolute, or the candidates' mean |value|, `mpc_ref_scale`).
-`--set key=value` changes the config at act time for all of them (e.g. `plan_pessimism=1`).
+`--set key=value` changes the config at act time for all of them (e.g. `plan_pessimism=1`);
+`--reference-only` runs 2. alone (no MPPI: minutes, not an hour, for many episodes).
 
     python tools/mppi_reference_probe.py zoo/results/reference/door/metaworld/door/seed0 \
         --env HWM-Door-v0 --episodes 3 --coefs 0 0.3 1 3 10
@@ -108,6 +109,9 @@ def main(argv: list[str] | None = None) -> None:
         help="first episode's seed (default: the leaderboard's)",
     )
     parser.add_argument(
+        "--reference-only", action="store_true", help="only a_ref alone (no MPPI episodes)"
+    )
+    parser.add_argument(
         "--set",
         action="append",
         default=[],
@@ -127,6 +131,9 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"--set: {error}")
     changed = f"; at act time {', '.join(args.set)}" if args.set else ""
     print(f"{args.job}: {agent.num_timesteps} steps; episode seeds from {args.seed}{changed}")
+    if args.reference_only:
+        reference_alone(agent, make(), args.episodes, args.seed)
+        return
     own = agent.cfg
     guided_episodes(
         agent,
