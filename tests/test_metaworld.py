@@ -410,5 +410,6 @@ def test_mppi_reference_probe_reports_ranks_the_reference_and_each_coef(
     probe.main([str(folder), "--episodes", "1", "--max-episode-steps", "20", "--reference-only"])
     out = capsys.readouterr().out
     assert "a_ref alone" in out and "MPPI" not in out and "mpc_ref_coef" not in out
+    assert "success in 0 of 1" in out  # 20 steps cannot reach the door's bar
     with pytest.raises(SystemExit):
         probe.main([str(folder), "--set", "no_such_key=1"])

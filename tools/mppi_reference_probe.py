@@ -27,9 +27,13 @@ import torch
 
 import hwm_envs  # noqa: F401
 from hwm_agents.common.config import ConfigError, parse_overrides
-from hwm_agents.common.evaluation import run_episodes
+from hwm_agents.common.evaluation import EvalResult, run_episodes
 from hwm_agents.hierarchical import MetaWorldAgent
 from hwm_zoo.train import EVAL_SEED
+
+
+def successes(result: EvalResult) -> str:
+    return f"success in {sum(result.successes)} of {len(result.successes)}"
 
 
 def guided_episodes(
@@ -66,8 +70,9 @@ def guided_episodes(
     ranks_arr = np.array(ranks)
     print(
         f"{label}: return {result.mean_return:.1f} ± {result.std_return:.1f}, length "
-        f"{np.mean(result.lengths):.0f}; a_ref's rank among MPPI's {agent.cfg.num_samples} "
-        f"candidates (last iteration): median {np.median(ranks_arr):.0f}, an elite (top "
+        f"{np.mean(result.lengths):.0f}, {successes(result)}; a_ref's rank among MPPI's "
+        f"{agent.cfg.num_samples} candidates (last iteration): median "
+        f"{np.median(ranks_arr):.0f}, an elite (top "
         f"{agent.cfg.num_elites}) in {np.mean(ranks_arr <= agent.cfg.num_elites):.0%} of "
         f"{len(ranks)} steps; ‖a − a_ref‖ mean {np.mean(distances):.2f}; the candidates' mean "
         f"|value| {np.median(scales):.1f} (median over steps)",
@@ -90,7 +95,8 @@ def reference_alone(
     p = {n: round(float(v), 2) for n, v in zip(agent.expert_names, np.mean(gates, 0), strict=True)}
     print(
         f"a_ref alone (learned gate, α {agent.cfg.alpha}): return {result.mean_return:.1f} ± "
-        f"{result.std_return:.1f}, length {np.mean(result.lengths):.0f}; mean p {p}"
+        f"{result.std_return:.1f}, length {np.mean(result.lengths):.0f}, {successes(result)}; "
+        f"mean p {p}"
     )
 
 
