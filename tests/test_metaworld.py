@@ -405,6 +405,11 @@ def test_mppi_reference_probe_reports_ranks_the_reference_and_each_coef(
     rank = re.search(r"candidates \(last iteration\): median (\d+)", out)
     assert rank and 1 <= int(rank.group(1)) <= agent.cfg.num_samples
     assert re.search(r"mean \|value\| [0-9.]+", out) and "a_ref alone" in out
+    # π's distance from a_ref, and the cosine (nan where the agent acts exactly a_ref, as here)
+    pi = re.search(r"‖π − a_ref‖ mean ([0-9.]+), cos\(a − a_ref, π − a_ref\) mean (\S+)", out)
+    assert pi and float(pi.group(1)) > 0
+    cos = float(pi.group(2))
+    assert math.isnan(cos) or -1.0 <= cos <= 1.0
     returns = re.search(r"mpc_ref_coef 30 \(value\): return ([0-9.]+)", out)
     assert returns and float(returns.group(1)) > 0
     probe.main([str(folder), "--episodes", "1", "--max-episode-steps", "20", "--reference-only"])

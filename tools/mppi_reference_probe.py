@@ -4,7 +4,9 @@ On a checkpoint, over seeded evaluation episodes (the leaderboard's seeds, or `-
 seeds check a choice made on the leaderboard's), this reports:
 1. with the run's own config: the evaluation return, the rank of the exact a_ref candidate
    among MPPI's samples by the model's value estimate, how often it is an elite, the distance
-   ‖a − a_ref‖ of the action taken and the candidates' mean |value|;
+   ‖a − a_ref‖ of the action taken, the candidates' mean |value|, and where the policy prior's
+   mean action π lies (‖π − a_ref‖, and the cosine between a − a_ref and π − a_ref: whether
+   MPPI leaves a_ref in π's direction);
 2. a_ref alone, with the run's learned gate (no TD-MPC2 at act time);
 3. the same as 1. with `mpc_ref_coef` = c at act time, for each `--coefs` value (in the units
    of `--scale`: absolute, or the candidates' mean |value|, `mpc_ref_scale`).
@@ -51,7 +53,7 @@ def guided_episodes(
     agent._value = spy
     agent.bind(env)
     exact = agent.cfg.num_pi_trajs  # the first expert candidate is a_ref itself
-    ranks, distances, scales = [], [], []
+    ranks, distances, scales, pi_distances, cosines = [], [], [], [], []
 
     def act(obs: np.ndarray) -> np.ndarray:
         values.clear()
@@ -60,7 +62,13 @@ def guided_episodes(
         order = torch.argsort(values[-1], descending=True)
         ranks.append(int((order == exact).nonzero()[0]) + 1)
         scales.append(float(values[-1].abs().mean()))
-        distances.append(float(np.linalg.norm(action - ref.a_ref)))
+        offset = action - ref.a_ref
+        distances.append(float(np.linalg.norm(offset)))
+        pi_offset = policy_mean(agent, obs) - ref.a_ref
+        pi_distances.append(float(np.linalg.norm(pi_offset)))
+        norms = np.linalg.norm(offset) * np.linalg.norm(pi_offset)
+        if norms > 1e-8:
+            cosines.append(float(offset @ pi_offset / norms))
         return agent.rescaler.to_env(action)
 
     try:
@@ -75,9 +83,19 @@ def guided_episodes(
         f"{np.median(ranks_arr):.0f}, an elite (top "
         f"{agent.cfg.num_elites}) in {np.mean(ranks_arr <= agent.cfg.num_elites):.0%} of "
         f"{len(ranks)} steps; ‖a − a_ref‖ mean {np.mean(distances):.2f}; the candidates' mean "
-        f"|value| {np.median(scales):.1f} (median over steps)",
+        f"|value| {np.median(scales):.1f} (median over steps); the policy prior's mean action "
+        f"π: ‖π − a_ref‖ mean {np.mean(pi_distances):.2f}, cos(a − a_ref, π − a_ref) mean "
+        f"{np.mean(cosines) if cosines else float('nan'):.2f}",
         flush=True,
     )
+
+
+@torch.no_grad()
+def policy_mean(agent: MetaWorldAgent, obs: np.ndarray) -> np.ndarray:
+    """π's deterministic action tanh(μ(z)) at `obs`, in the agent's units."""
+    x = torch.as_tensor(np.asarray(obs, np.float32), device=agent.device).unsqueeze(0)
+    with agent._autocast():
+        return agent.model.policy(agent.model.encode(x))[1][0].float().cpu().numpy()
 
 
 def reference_alone(
