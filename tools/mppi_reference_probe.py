@@ -64,7 +64,8 @@ def guided_episodes(
         scales.append(float(values[-1].abs().mean()))
         offset = action - ref.a_ref
         distances.append(float(np.linalg.norm(offset)))
-        pi_offset = policy_mean(agent, obs) - ref.a_ref
+        x = torch.as_tensor(np.asarray(obs, np.float32), device=agent.device)
+        pi_offset = agent.policy_action(x).float().cpu().numpy() - ref.a_ref
         pi_distances.append(float(np.linalg.norm(pi_offset)))
         norms = np.linalg.norm(offset) * np.linalg.norm(pi_offset)
         if norms > 1e-8:
@@ -88,14 +89,6 @@ def guided_episodes(
         f"{np.mean(cosines) if cosines else float('nan'):.2f}",
         flush=True,
     )
-
-
-@torch.no_grad()
-def policy_mean(agent: MetaWorldAgent, obs: np.ndarray) -> np.ndarray:
-    """π's deterministic action tanh(μ(z)) at `obs`, in the agent's units."""
-    x = torch.as_tensor(np.asarray(obs, np.float32), device=agent.device).unsqueeze(0)
-    with agent._autocast():
-        return agent.model.policy(agent.model.encode(x))[1][0].float().cpu().numpy()
 
 
 def reference_alone(

@@ -276,14 +276,18 @@ class TDMPC2(ReplayAgent):
         x = torch.as_tensor(np.asarray(obs, np.float32), device=self.device)
         if x.shape != (self.obs_dim,):
             raise ValueError(f"obs has shape {tuple(x.shape)}; this agent takes ({self.obs_dim},)")
-        if self.cfg.mpc:
-            action = self.plan(x, deterministic)
-        else:
-            self.model.eval()
-            with self._autocast():
-                sample, mean, _ = self.model.policy(self.model.encode(x.unsqueeze(0)))
-            action = (mean if deterministic else sample)[0]
+        act = self.plan if self.cfg.mpc else self.policy_action
+        action = act(x, deterministic)
         return action.float().cpu().numpy()
+
+    @torch.no_grad()
+    def policy_action(self, obs: torch.Tensor, deterministic: bool = True) -> torch.Tensor:
+        """The policy prior's action at observation `obs` (obs_dim,), without planning: tanh(μ(z))
+        or, not deterministic, a sample (what `mpc=False` acts with)."""
+        self.model.eval()
+        with self._autocast():
+            sample, mean, _ = self.model.policy(self.model.encode(obs.unsqueeze(0)))
+        return (mean if deterministic else sample)[0]
 
     def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         return self.rescaler.to_env(self.act_normalized(obs, deterministic))
