@@ -19,13 +19,16 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Batch:
-    """Sub-trajectories, time-major: obs (H+1, B, obs), actions/rewards/terminated (H, B, ·)."""
+    """Sub-trajectories, time-major: obs (H+1, B, obs), actions/rewards/terminated (H, B, ·);
+    `extras` (H, B, ·) are those stored with obs_0..obs_{H−1}, `next_extras` (H, B, ·) those of
+    obs_1..obs_H (NaN where that is its episode's final observation, which has none)."""
 
     obs: np.ndarray
     actions: np.ndarray
     rewards: np.ndarray
     terminated: np.ndarray
     extras: Mapping[str, np.ndarray]
+    next_extras: Mapping[str, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -172,6 +175,7 @@ class EpisodeReplayBuffer:
             rewards=self.rewards[steps],
             terminated=self.terminated[steps],
             extras={name: array[steps] for name, array in self.extras.items()},
+            next_extras={name: array[rows[1:]] for name, array in self.extras.items()},
         )
 
     def sample_sequences(

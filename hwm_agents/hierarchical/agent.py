@@ -14,7 +14,18 @@ bindings and completion predicates; `hwm_agents.semantic`). Per step:
    seed phase acts with a_ref plus noise instead of uniform random actions; with
    `mpc_ref_coef` = c > 0, MPPI's objective also pays c · mean_t ‖a_t − a_ref‖² (off by default;
    `mpc_ref_scale="value"` multiplies c by the candidates' mean |value|); with `mpc_ref_radius`
-   = r, MPPI samples and acts only within ‖a_t − a_ref‖ ≤ r (off by default).
+   = r, MPPI samples and acts only within ‖a_t − a_ref‖ ≤ r (off by default); with
+   `critic_target="reference"` the critic values following the experts, not π (below).
+
+What the critic evaluates. TD-MPC2's TD target and MPPI's terminal value take π's action, so Q
+is the value of acting once and then following π. Where the experts carry the agent and π
+cannot yet (on HWM-Door π alone falls within 25-50 steps while a_ref opens the door), that Q
+prices every action by how soon π would fall, and MPPI, maximizing it, leaves a_ref.
+`critic_target="reference"` bootstraps from the a_ref stored with each next state instead and
+values MPPI's horizon end at the current a_ref: Q becomes the value of following the experts,
+and MPPI a rollout policy that improves on them where its model finds better (Bertsekas'
+rollout with a base policy; the one-step improvement on a behaviour Q of Brandfonbrener et al.
+2021). Off by default: not the paper's.
 
 The gate trains after each TD-MPC2 update on the same batch: it maximizes the critic's Q at
 the a_ref its p would have produced at the replayed states (`gate.gate_loss`: −Q/S +
@@ -231,6 +242,15 @@ class MetaWorldAgent(TDMPC2):
             coef = coef * value.abs().mean()
         return coef * (actions.float() - a_ref).pow(2).sum(-1).mean(0)
 
+    def _terminal_action(self, z: torch.Tensor, pi_noise: torch.Tensor) -> torch.Tensor:
+        """With `critic_target="reference"` the current a_ref, held (the experts' action at an
+        imagined state cannot be known; the exact a_ref candidate holds it the same way)."""
+        ref = self._reference
+        if self.cfg.critic_target == "policy" or ref is None:
+            return super()._terminal_action(z, pi_noise)
+        a_ref = torch.as_tensor(ref.a_ref, device=z.device, dtype=z.dtype)
+        return a_ref.expand(z.shape[0], -1)
+
     def _feasible(self, actions: torch.Tensor) -> torch.Tensor:
         """In the box, and with `mpc_ref_radius` = r within r of a_ref: a candidate farther away
         moves radially onto the ball's surface (the box and the ball are convex, a_ref lies in
@@ -356,6 +376,13 @@ class MetaWorldAgent(TDMPC2):
         if self.cfg.guidance_coef == 0:
             return ()
         return (torch.from_numpy(batch.extras["a_ref"]).to(self.device),)
+
+    def _bootstrap_actions(self, batch: Any) -> torch.Tensor | None:
+        """With `critic_target="reference"` the a_ref stored with each next state (NaN at an
+        episode's final one, where the TD target falls back to π's action)."""
+        if self.cfg.critic_target == "policy":
+            return None
+        return torch.from_numpy(batch.next_extras["a_ref"]).to(self.device)
 
     def _after_update(self, batch: Any, zs: torch.Tensor) -> dict[str, float]:
         """One gate step on the batch's first states: maximize Q(z, a_ref(p)), held to the

@@ -6,7 +6,8 @@ ablations of §4.3 are config values: `planner="uniform"` (no semantic planning)
 (no state-aware gate), `guidance_coef=0.0` (no expert guidance of the policy prior), and
 `mppi_guidance=False` / `seed_guidance=False` for the other two uses of the fused experts.
 `mpc_ref_coef` > 0 adds a fourth: a_ref's distance in MPPI's objective, `mpc_ref_radius` a hard
-trust region around a_ref, and `gate_prior="plan"` starts the gate at the plan's weights instead
+trust region around a_ref, `critic_target="reference"` a critic of the experts instead of π,
+and `gate_prior="plan"` starts the gate at the plan's weights instead
 of uniform (all off by default: not the paper's).
 """
 
@@ -69,6 +70,10 @@ class MetaWorldConfig(TDMPC2Config):
     # {a : ‖a_t − a_ref‖ ≤ r} (each candidate moved radially onto it), so the critic is never asked
     # about, nor the env given, actions far from the experts' data; None: off
     mpc_ref_radius: float | None = None
+    # what the critic evaluates: "policy" (TD-MPC2's: the TD target and MPPI's terminal value
+    # take π's action) or "reference" (both take a_ref: Q values following the experts; see
+    # the agent's module docstring)
+    critic_target: Literal["policy", "reference"] = "policy"
     seed_guidance: bool = True
     # std of the noise on a_ref in the seed phase. Small, because the experts act in a narrow band
     # (stand: 0.3 of the joint range): held 300 steps on HWM-Stand, a_ref + N(0, σ²) stays up

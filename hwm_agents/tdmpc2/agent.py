@@ -168,8 +168,9 @@ class TDMPC2(ReplayAgent):
     def _estimate_value(
         self, z: torch.Tensor, actions: torch.Tensor, pi_noise: torch.Tensor, members: torch.Tensor
     ) -> torch.Tensor:
-        """V = Σ_t γ^t R(z_t, a_t) + γ^H Q(z_H, π(z_H)), masked after a predicted end; Q is the
-        members' mean, minus `plan_pessimism` times their std when that is > 0."""
+        """V = Σ_t γ^t R(z_t, a_t) + γ^H Q(z_H, a_H), masked after a predicted end, a_H π's
+        sample (`_terminal_action`); Q is the members' mean, minus `plan_pessimism` times their
+        std when that is > 0."""
         cfg, m = self.cfg, self.model
         value = torch.zeros(z.shape[0], device=z.device)
         alive = torch.ones_like(value)
@@ -182,7 +183,7 @@ class TDMPC2(ReplayAgent):
             discount *= cfg.discount
             if m.termination is not None:
                 alive = alive * (m.termination_logit(z) <= 0).float()
-        a, _, _ = m.policy(z, pi_noise)
+        a = self._terminal_action(z, pi_noise)
         qs = self.two_hot.decode(m.Qs(torch.cat([z, a], dim=-1), members))
         q = qs.mean(0)
         if cfg.plan_pessimism > 0:
@@ -255,6 +256,11 @@ class TDMPC2(ReplayAgent):
         self._prev_mean = mean
         return self._feasible(action)
 
+    def _terminal_action(self, z: torch.Tensor, pi_noise: torch.Tensor) -> torch.Tensor:
+        """The action at which MPPI's candidates are valued at the horizon's end: π's sample
+        (hook: the MetaWorld agent's a_ref, when its critic evaluates the experts)."""
+        return self.model.policy(z, pi_noise)[0]
+
     def _guide_candidates(self) -> torch.Tensor | None:
         """Action sequences (H, k, A) MPPI must weigh besides π's (the MetaWorld agent's fused
         experts); None here."""
@@ -300,15 +306,20 @@ class TDMPC2(ReplayAgent):
         reward: torch.Tensor,
         terminated: torch.Tensor,
         members: torch.Tensor,
+        next_action: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """The total model loss (20 cons + 0.1 rew + 0.1 val + 1 term), the rollout latents,
-        and the terms. Inputs are time-major: obs (H+1, B, ·), the rest (H, B, ·)."""
+        and the terms. Inputs are time-major: obs (H+1, B, ·), the rest (H, B, ·).
+        `next_action` (H, B, A): the actions the TD target bootstraps from at obs[1:] (NaN
+        rows: π's sample, as everywhere without it)."""
         cfg, m = self.cfg, self.model
         horizon = cfg.horizon
         rho = self.rho[:horizon]
         with torch.no_grad():
             next_z = m.encode(obs[1:])
             next_a, _, _ = m.policy(next_z)
+            if next_action is not None:
+                next_a = torch.where(next_action.isnan(), next_a, next_action.to(next_a.dtype))
             target_q = self._q(next_z, next_a, members, target=True).min(0).values
             td_target = reward + cfg.discount * (1 - terminated) * target_q
         z = m.encode(obs[0])
@@ -369,7 +380,9 @@ class TDMPC2(ReplayAgent):
         obs, action, reward, terminated = self._tensor_batch(batch)
         m.train()
         with self._autocast():
-            total, zs, terms = self._model_loss(obs, action, reward, terminated, self._pair())
+            total, zs, terms = self._model_loss(
+                obs, action, reward, terminated, self._pair(), self._bootstrap_actions(batch)
+            )
         self.optim.zero_grad(set_to_none=True)
         total.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(
@@ -399,6 +412,11 @@ class TDMPC2(ReplayAgent):
     def _policy_loss_inputs(self, batch: Any) -> tuple[torch.Tensor, ...]:
         """Extra arguments of `_pi_loss` taken from the batch (hook; none here)."""
         return ()
+
+    def _bootstrap_actions(self, batch: Any) -> torch.Tensor | None:
+        """The actions (H, B, A) the TD target takes at the batch's next states (hook: the
+        MetaWorld agent's stored next a_ref); None: π's samples, TD-MPC2's."""
+        return None
 
     def _after_update(self, batch: Any, zs: torch.Tensor) -> dict[str, float]:
         """Runs after each model and policy step with the batch and its detached rollout
