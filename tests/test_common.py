@@ -195,6 +195,21 @@ def test_buffer_state_round_trip_and_memory():
     b = other.sample(8, 3, np.random.default_rng(3))
     np.testing.assert_array_equal(a.obs, b.obs)
     np.testing.assert_array_equal(b.extras["a_ref"], 2 * b.actions)
+    np.testing.assert_array_equal(b.next_extras["a_ref"][:-1], b.extras["a_ref"][1:])
+
+
+def test_next_extras_are_the_next_observations_and_nan_at_an_episode_end():
+    buffer = EpisodeReplayBuffer(50, 2, 1, extras={"a_ref": 1})
+    buffer.start_episode(np.zeros(2))
+    for t in range(4):  # rows 0..4, row 4 the final observation (no action, no extras)
+        buffer.add(np.array([t]), 1.0, t == 3, np.array([0, t + 1]), a_ref=np.array([10 + t]))
+    batch = buffer.sample(64, 2, np.random.default_rng(0))
+    start = batch.obs[0, :, 1]  # the row index each sub-trajectory starts at
+    for t in range(2):
+        row = start + t + 1
+        expected = np.where(row < 4, 10 + row, np.nan)
+        np.testing.assert_array_equal(batch.next_extras["a_ref"][t, :, 0], expected)
+    assert set(start) == {0, 1, 2}  # the one ending at the final row is sampled too
     # obs 2 + action 1 + reward + terminated + extra 1 (float32) + episode id + step (int64)
     assert buffer.bytes_per_transition == 4 * (2 + 1 + 1 + 1 + 1) + 16
 

@@ -209,6 +209,61 @@ def test_mpc_ref_radius_keeps_every_candidate_and_the_action_near_a_ref():
             agent_on(mpc_ref_radius=bad)
 
 
+def test_reference_critic_bootstraps_from_the_next_a_ref_and_ends_the_horizon_at_a_ref():
+    env = stand()
+    agent = agent_on(env, critic_target="reference")
+    agent.learn(80)  # seed phase: a buffer with stored a_ref
+    batch = agent.buffer.sample(32, agent.cfg.horizon, agent.rng)
+    next_ref = agent._bootstrap_actions(batch)
+    np.testing.assert_array_equal(next_ref.numpy(), batch.next_extras["a_ref"])
+    obs, action, reward, terminated = agent._tensor_batch(batch)
+    members = torch.tensor([0, 1])
+
+    def value_loss(next_action: torch.Tensor | None) -> float:
+        torch.manual_seed(0)  # the same dropout masks and π samples each call
+        terms = agent._world_model_loss(obs, action, reward, terminated, members, next_action)[2]
+        return float(terms["value"].detach())
+
+    passed = []
+    own_loss = agent._model_loss
+    agent._model_loss = lambda *args: passed.append(args[-1]) or own_loss(*args)
+    agent.update()  # the update hands the batch's next a_ref to the TD target
+    assert passed[0].shape == (agent.cfg.horizon, agent.cfg.batch_size, agent.action_dim)
+    agent._model_loss = own_loss
+    stored = next_ref.nan_to_num(0.0)  # every next state with an action to bootstrap from
+    before, before_pi = value_loss(stored), value_loss(None)
+    assert value_loss(torch.full_like(next_ref, math.nan)) == before_pi  # NaN: π's sample
+    with torch.no_grad():
+        for p in agent.model.pi.parameters():
+            p.add_(0.5)
+    assert value_loss(stored) == before  # the target no longer depends on π
+    assert value_loss(None) != before_pi
+    # MPPI values the horizon's end at the current a_ref, held; π's sample without one
+    obs0, _ = env.reset(seed=0)
+    ref = agent.fuse(agent._guide, obs0)
+    terminal = []
+    own = agent._terminal_action
+
+    def spy(z: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        terminal.append(own(z, noise))
+        return terminal[-1]
+
+    agent._terminal_action = spy
+    agent._guided_action(obs0, ref, deterministic=True)
+    assert len(terminal) == agent.cfg.iterations
+    torch.testing.assert_close(terminal[-1], torch.as_tensor(ref.a_ref).expand_as(terminal[-1]))
+    z, noise = torch.zeros(4, agent.cfg.latent_dim), torch.zeros(4, agent.action_dim)
+    torch.testing.assert_close(own(z, noise), agent.model.policy(z, noise)[0])  # no reference
+    default = agent_on(env)  # critic_target="policy", TD-MPC2's: no stored actions
+    assert default.cfg.critic_target == "policy" and default._bootstrap_actions(batch) is None
+    default._reference = ref
+    torch.testing.assert_close(
+        default._terminal_action(z, noise), default.model.policy(z, noise)[0]
+    )
+    with pytest.raises(ConfigError, match="critic_target"):
+        agent_on(critic_target="experts")
+
+
 def test_seed_phase_acts_with_the_fused_experts():
     for guided in (True, False):
         agent = agent_on(seed_guidance=guided, seed_noise=0.0, seed_steps=10_000)

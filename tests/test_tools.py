@@ -1,9 +1,11 @@
-"""tools/: the reference-run scripts (staging verified checkpoints, starting lanes)."""
+"""tools/: the reference-run scripts (staging verified checkpoints, starting lanes, forks)."""
 
 from __future__ import annotations
 
+import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -205,3 +207,71 @@ def test_episode_phases_finds_where_each_episode_fell(tmp_path, capsys, load_too
     assert "1 episode(s): 0 fell" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         tool.main([str(tmp_path / "missing")])
+
+
+TINY_SETTINGS = {  # a TD-MPC2 job on Pendulum in seconds
+    "model_size": "1M",
+    "enc_dim": 32,
+    "mlp_dim": 64,
+    "latent_dim": 32,
+    "num_samples": 32,
+    "num_elites": 4,
+    "num_pi_trajs": 2,
+    "iterations": 2,
+    "batch_size": 16,
+    "seed_steps": 50,
+    "threads": 1,
+}
+TINY_JOB = [arg for k, v in TINY_SETTINGS.items() for arg in ("--set", f"{k}={v}")] + [
+    *("--eval-every", "100", "--eval-episodes", "1", "--checkpoint-every", "100")
+]
+
+
+def _eval_steps(job: Path) -> list[int]:
+    with open(job / "eval.csv", newline="") as f:
+        return [int(row["step"]) for row in csv.DictReader(f)]
+
+
+def test_fork_continues_a_job_from_an_earlier_checkpoint_under_changed_settings(
+    tmp_path, capsys, load_tool
+):
+    from hwm_zoo.cli import main as zoo
+
+    tool = load_tool("fork_run")
+    source, target, early = tmp_path / "job", tmp_path / "fork", tmp_path / "early"
+    train = ["train", "tdmpc2", "Pendulum-v1", *TINY_JOB]
+    assert zoo([*train, "--out", str(source), "--steps", "100"]) == 0
+    early.mkdir()
+    for path in source.glob("checkpoint.*"):
+        shutil.copy(path, early / path.name)
+    assert zoo([*train, "--out", str(source), "--steps", "200"]) == 0
+    with pytest.raises(ValueError, match="forkable"):
+        tool.fork(source, target, {"lr": 1e-4})  # the optimizers keep the checkpoint's
+    with pytest.raises(ValueError, match="nothing to change"):
+        tool.fork(source, target, {})
+    assert not target.exists()  # refused before writing anything
+
+    info = tool.fork(source, target, {"plan_pessimism": 1.0}, early / "checkpoint")
+    assert info["step"] == 100 and info["changes"] == {"plan_pessimism": 1.0}
+    assert info["source_sha256"] == json.loads((early / "checkpoint.json").read_text())["sha256"]
+    assert json.loads((target / "fork.json").read_text()) == info
+    assert _eval_steps(target) == [0, 100] and _eval_steps(source) == [0, 100, 200]
+    record = json.loads((target / "result.json").read_text())
+    assert record["config"]["plan_pessimism"] == 1.0 and not record["finished"]
+    assert [(s["from_step"], s["to_step"]) for s in record["segments"]] == [(0, 100)]
+    with pytest.raises(FileExistsError):
+        tool.fork(source, target, {"plan_pessimism": 2.0})
+
+    assert zoo([*train, "--out", str(target), "--steps", "200"]) == 0  # resumes as any job
+    assert "resumed at step 100" in capsys.readouterr().out
+    assert _eval_steps(target) == [0, 100, 200]
+    resumed = json.loads((target / "result.json").read_text())
+    assert resumed["config"]["plan_pessimism"] == 1.0 and resumed["finished"]
+
+    other = tmp_path / "other"  # a checkpoint of another job is refused
+    assert zoo([*train, "--out", str(other), "--steps", "100", "--set", "mlp_dim=48"]) == 0
+    with pytest.raises(ValueError, match="not written by the job"):
+        tool.fork(source, tmp_path / "fork2", {"plan_pessimism": 1.0}, other / "checkpoint")
+    with pytest.raises(SystemExit):
+        tool.main([str(source), str(tmp_path / "fork3"), "--set", "num_q=3"])
+    assert "forkable" in capsys.readouterr().err

@@ -115,7 +115,7 @@ def fork(
     return info
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("source", type=Path, help="the job folder to fork")
     parser.add_argument("target", type=Path, help="the new job folder (absent or empty)")
@@ -123,7 +123,7 @@ def main() -> None:
         "--checkpoint", type=Path, help="an earlier checkpoint of the source job (default: its own)"
     )
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     try:
         info = fork(args.source, args.target, parse_overrides(args.set), args.checkpoint)
     except (ConfigError, ValueError, FileNotFoundError, FileExistsError) as error:
