@@ -471,5 +471,14 @@ def test_mppi_reference_probe_reports_ranks_the_reference_and_each_coef(
     out = capsys.readouterr().out
     assert "a_ref alone" in out and "MPPI" not in out and "mpc_ref_coef" not in out
     assert "success in 0 of 1" in out  # 20 steps cannot reach the door's bar
+    short = [str(folder), "--episodes", "1", "--max-episode-steps", "20", "--policy-only"]
+    probe.main([*short, "--updates", "2", "--set", "guidance_coef=1"])
+    out = capsys.readouterr().out
+    assert "then 2 more updates on its buffer" in out and "a_ref alone" not in out
+    pi = re.search(r"π alone .*length (\d+).*‖π − a_ref‖ mean ([0-9.]+)", out)
+    assert pi and 1 <= int(pi.group(1)) <= 20 and float(pi.group(2)) > 0
+    for bad in (["--updates", "-1"], ["--reference-only", "--policy-only"]):
+        with pytest.raises(SystemExit):
+            probe.main([str(folder), *bad])
     with pytest.raises(SystemExit):
         probe.main([str(folder), "--set", "no_such_key=1"])

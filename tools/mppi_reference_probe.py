@@ -11,7 +11,11 @@ seeds check a choice made on the leaderboard's), this reports:
 3. the same as 1. with `mpc_ref_coef` = c at act time, for each `--coefs` value (in the units
    of `--scale`: absolute, or the candidates' mean |value|, `mpc_ref_scale`).
 `--set key=value` changes the config at act time for all of them (e.g. `plan_pessimism=1`);
-`--reference-only` runs 2. alone (no MPPI: minutes, not an hour, for many episodes).
+`--reference-only` runs 2. alone (no MPPI: minutes, not an hour, for many episodes), and
+`--policy-only` the policy prior's mean action alone (`mpc=False`) with its distance to a_ref:
+what the critic's TD target and MPPI's terminal value follow by default. `--updates N` first
+trains the agent N more updates on its own buffer under `--set`'s changes (e.g.
+`guidance_coef=1`: does a stronger pull toward a_ref make π follow the experts?).
 
     python tools/mppi_reference_probe.py zoo/results/reference/door/metaworld/door/seed0 \
         --env HWM-Door-v0 --episodes 3 --coefs 0 0.3 1 3 10
@@ -21,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 from pathlib import Path
 
 import gymnasium as gym
@@ -111,6 +116,26 @@ def reference_alone(
     )
 
 
+def policy_alone(agent: MetaWorldAgent, env: gym.Env, episodes: int, seed: int = EVAL_SEED) -> None:
+    agent.bind(env)
+    distances = []
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        ref = agent.fuse(agent._acting_guide, obs)
+        x = torch.as_tensor(np.asarray(obs, np.float32), device=agent.device)
+        action = agent.policy_action(x).float().cpu().numpy()
+        distances.append(float(np.linalg.norm(action - ref.a_ref)))
+        return agent.rescaler.to_env(action)
+
+    result = run_episodes(env, act, episodes, seed, reset=agent.reset)
+    print(
+        f"π alone (the policy prior's mean action, no planning): return {result.mean_return:.1f} "
+        f"± {result.std_return:.1f}, length {np.mean(result.lengths):.0f}, {successes(result)}; "
+        f"‖π − a_ref‖ mean {np.mean(distances):.2f}",
+        flush=True,
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("job", type=Path, help="a job folder holding checkpoint.*")
@@ -125,8 +150,13 @@ def main(argv: list[str] | None = None) -> None:
         default=EVAL_SEED,
         help="first episode's seed (default: the leaderboard's)",
     )
-    parser.add_argument(
+    only = parser.add_mutually_exclusive_group()
+    only.add_argument(
         "--reference-only", action="store_true", help="only a_ref alone (no MPPI episodes)"
+    )
+    only.add_argument("--policy-only", action="store_true", help="only π alone (no MPPI episodes)")
+    parser.add_argument(
+        "--updates", type=int, default=0, help="train this many more updates first (default 0)"
     )
     parser.add_argument(
         "--set",
@@ -136,6 +166,8 @@ def main(argv: list[str] | None = None) -> None:
         help="act-time config change for every line, e.g. plan_pessimism=1",
     )
     args = parser.parse_args(argv)
+    if args.updates < 0:
+        parser.error(f"--updates must be >= 0, got {args.updates}")
     torch.set_num_threads(1)
 
     def make() -> gym.Env:
@@ -148,6 +180,17 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"--set: {error}")
     changed = f"; at act time {', '.join(args.set)}" if args.set else ""
     print(f"{args.job}: {agent.num_timesteps} steps; episode seeds from {args.seed}{changed}")
+    if args.updates:
+        terms = [agent.update() for _ in range(args.updates)]
+        guidance = [t.get("guidance", math.nan) for t in (terms[0], terms[-1])]
+        print(
+            f"then {args.updates} more updates on its buffer: the guidance term "
+            f"mean_t ‖π − a_ref‖² on the batch {guidance[0]:.3f} → {guidance[1]:.3f}",
+            flush=True,
+        )
+    if args.policy_only:
+        policy_alone(agent, make(), args.episodes, args.seed)
+        return
     if args.reference_only:
         reference_alone(agent, make(), args.episodes, args.seed)
         return
