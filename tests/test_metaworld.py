@@ -474,6 +474,7 @@ def test_mppi_reference_probe_reports_ranks_the_reference_and_each_coef(
     short = [str(folder), "--episodes", "1", "--max-episode-steps", "20", "--policy-only"]
     probe.main([*short, "--updates", "2", "--set", "guidance_coef=1"])
     out = capsys.readouterr().out
+    assert "for the updates and at act time guidance_coef=1" in out
     assert "then 2 more updates on its buffer" in out and "a_ref alone" not in out
     pi = re.search(r"π alone .*length (\d+).*‖π − a_ref‖ mean ([0-9.]+)", out)
     assert pi and 1 <= int(pi.group(1)) <= 20 and float(pi.group(2)) > 0

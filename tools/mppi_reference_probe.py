@@ -10,7 +10,8 @@ seeds check a choice made on the leaderboard's), this reports:
 2. a_ref alone, with the run's learned gate (no TD-MPC2 at act time);
 3. the same as 1. with `mpc_ref_coef` = c at act time, for each `--coefs` value (in the units
    of `--scale`: absolute, or the candidates' mean |value|, `mpc_ref_scale`).
-`--set key=value` changes the config at act time for all of them (e.g. `plan_pessimism=1`);
+`--set key=value` changes the config at act time for all of them (e.g. `plan_pessimism=1`),
+and for the updates of `--updates`;
 `--reference-only` runs 2. alone (no MPPI: minutes, not an hour, for many episodes), and
 `--policy-only` the policy prior's mean action alone (`mpc=False`) with its distance to a_ref:
 what the critic's TD target and MPPI's terminal value follow by default. `--updates N` first
@@ -178,7 +179,8 @@ def main(argv: list[str] | None = None) -> None:
         agent.cfg = dataclasses.replace(agent.cfg, **parse_overrides(args.set))
     except (ConfigError, TypeError, ValueError) as error:
         parser.error(f"--set: {error}")
-    changed = f"; at act time {', '.join(args.set)}" if args.set else ""
+    when = "for the updates and at act time" if args.updates else "at act time"
+    changed = f"; {when} {', '.join(args.set)}" if args.set else ""
     print(f"{args.job}: {agent.num_timesteps} steps; episode seeds from {args.seed}{changed}")
     if args.updates:
         terms = [agent.update() for _ in range(args.updates)]
