@@ -268,7 +268,7 @@ def test_presets_load_and_expand(tmp_path):
     assert len(cpu) == 6 * 2
     assert [j.overrides["planning"] for j in cpu if j.entry == "metaworld_anchored"] == ["cpu"] * 2
     door = plan_jobs(load_preset("door"), tmp_path)
-    assert len(door) == 9 * 3
+    assert len(door) == 10 * 3
     assert {j.agent for j in door} == {"metaworld", "tdmpc2", "dreamerv3", "sac", "ppo"}
     assert [j.entry for j in door[:2]] == ["metaworld"] * 2  # the headline agent runs first
     assert {j.entry: j.steps for j in door}["ppo"] == 1_000_000
@@ -278,6 +278,13 @@ def test_presets_load_and_expand(tmp_path):
     assert anchored.overrides["mpc_ref_coef"] == 0.3 and anchored.overrides["planning"] == "cpu"
     assert anchored.overrides["mpc_ref_scale"] == "value"
     assert anchored.overrides["gate_prior"] == "plan"
+    expert_critic = next(j for j in door if j.entry == "metaworld_expert_critic")
+    assert expert_critic.overrides["critic_target"] == "reference"
+    assert {k: expert_critic.overrides[k] for k in ("mpc_ref_coef", "gate_prior", "planning")} == {
+        "mpc_ref_coef": 0.3,
+        "gate_prior": "plan",
+        "planning": "cpu",
+    }
 
 
 def _fake_run(job, returns, finished=True):

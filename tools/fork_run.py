@@ -2,7 +2,7 @@
 shares everything up to that step (weights, buffer, optimizers, logs) with the run it forks.
 
     python tools/fork_run.py zoo/results/reference/door/metaworld_anchored/door/seed0 \
-        zoo/results/reference/door/forks/reference_critic_25k/seed0 \
+        zoo/results/reference/door/forks/anchored_reference_critic_25k/door/seed0 \
         --checkpoint /tmp/anch25k/checkpoint --set critic_target=reference
 
 The new folder gets the checkpoint with the changed config, the source's train/eval/steps logs

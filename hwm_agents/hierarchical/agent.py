@@ -19,8 +19,10 @@ bindings and completion predicates; `hwm_agents.semantic`). Per step:
 
 What the critic evaluates. TD-MPC2's TD target and MPPI's terminal value take π's action, so Q
 is the value of acting once and then following π. Where the experts carry the agent and π
-cannot yet (on HWM-Door π alone falls within 25-50 steps while a_ref opens the door), that Q
-prices every action by how soon π would fall, and MPPI, maximizing it, leaves a_ref.
+cannot yet (on HWM-Door π alone falls within 23-50 steps while a_ref opens the door), MPPI's
+data lies near a_ref and π's actions far from it (0.5-0.8), so the TD target is the critic's
+extrapolation at actions the buffer never holds: nothing ties its ranking of the actions near
+a_ref to what they then do, and MPPI, maximizing it, leaves a_ref.
 `critic_target="reference"` bootstraps from the a_ref stored with each next state instead and
 values MPPI's horizon end at the current a_ref: Q becomes the value of following the experts,
 and MPPI a rollout policy that improves on them where its model finds better (Bertsekas'

@@ -1,0 +1,26 @@
+# metaworld_anchored with a critic of the experts instead of the policy prior (not the paper's).
+# - critic_target: reference — the TD target bootstraps from the a_ref stored with each next
+#   state, and MPPI values its horizon's end at the current a_ref, held: Q is the value of
+#   following the experts, and MPPI plans improvements on them. TD-MPC2's own target follows
+#   π, whose actions the buffer never holds here (π alone falls in 23-50 steps, 0.5-0.8 from
+#   a_ref), and the anchored run's MPPI drifted off a_ref as that critic learned: 842.1 at 25k,
+#   17.1 (0 of 3) at 40k. Forked from its 25k checkpoint with only this key changed
+#   (tools/fork_run.py; zoo/results/reference/door/forks/anchored_reference_critic_25k): 842.9 /
+#   591.7 / 842.5 at 30k / 35k / 40k (3 / 2 / 3 of 3), acting 0.08 from a_ref at 35k where the
+#   anchored run acted 0.25. One seed and one fork: this entry runs it from step 0.
+# Everything else as zoo/configs/agents/metaworld_anchored.yaml (see there for each key).
+agent: metaworld
+default:
+  model_size: 5M
+  planning: faithful
+  planner_temperature: 0.05
+  gate_prior: plan
+  mpc_ref_coef: 0.3
+  mpc_ref_scale: value
+  gate_entropy_coef: 0.03
+  critic_target: reference
+stand: {}
+walk: {}
+run: {}
+reach: {}
+door: {}
