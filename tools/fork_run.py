@@ -16,6 +16,7 @@ settings and seeds stay the checkpoint's.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import shutil
 from pathlib import Path
@@ -24,7 +25,7 @@ from typing import Any
 import gymnasium as gym
 
 import hwm_envs  # noqa: F401
-from hwm_agents.common.checkpoint import atomic_write_text, checkpoint_exists
+from hwm_agents.common.checkpoint import atomic_write_text, checkpoint_exists, read_meta
 from hwm_agents.common.config import ConfigError, from_dict, parse_overrides, to_dict
 from hwm_agents.common.logging import truncate_log
 from hwm_agents.common.provenance import provenance
@@ -82,10 +83,9 @@ def fork(
             truncate_log(target / name, step - after_checkpoint)
     wall = 0.0
     if (target / "eval.csv").is_file():  # the wall time of the last evaluation before the fork
-        rows = (target / "eval.csv").read_text().splitlines()
-        header = rows[0].split(",")
-        if len(rows) > 1 and "wall_s" in header:
-            wall = float(rows[-1].split(",")[header.index("wall_s")])
+        with open(target / "eval.csv", newline="") as f:
+            evaluations = list(csv.DictReader(f))
+        wall = float(evaluations[-1]["wall_s"]) if evaluations else 0.0
     segments = earlier_segments(record, step)
     atomic_write_text(
         target / "result.json",
@@ -102,11 +102,10 @@ def fork(
         )
         + "\n",
     )
-    sha = json.loads(Path(f"{ckpt}.json").read_text())["sha256"]
     info = {
         "source": str(source),
         "source_checkpoint": str(ckpt),
-        "source_sha256": sha,
+        "source_sha256": read_meta(ckpt)["sha256"],
         "step": step,
         "changes": changes,
         "commit": provenance()["commit"],

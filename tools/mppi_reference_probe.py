@@ -44,6 +44,12 @@ def successes(result: EvalResult) -> str:
     return f"success in {sum(result.successes)} of {len(result.successes)}"
 
 
+def policy_mean(agent: MetaWorldAgent, obs: np.ndarray) -> np.ndarray:
+    """π's mean action tanh(μ(z)) at `obs`, in the agent's units."""
+    x = torch.as_tensor(np.asarray(obs, np.float32), device=agent.device)
+    return agent.policy_action(x).float().cpu().numpy()
+
+
 def guided_episodes(
     agent: MetaWorldAgent, env: gym.Env, episodes: int, label: str, seed: int = EVAL_SEED
 ) -> None:
@@ -70,8 +76,7 @@ def guided_episodes(
         scales.append(float(values[-1].abs().mean()))
         offset = action - ref.a_ref
         distances.append(float(np.linalg.norm(offset)))
-        x = torch.as_tensor(np.asarray(obs, np.float32), device=agent.device)
-        pi_offset = agent.policy_action(x).float().cpu().numpy() - ref.a_ref
+        pi_offset = policy_mean(agent, obs) - ref.a_ref
         pi_distances.append(float(np.linalg.norm(pi_offset)))
         norms = np.linalg.norm(offset) * np.linalg.norm(pi_offset)
         if norms > 1e-8:
@@ -123,8 +128,7 @@ def policy_alone(agent: MetaWorldAgent, env: gym.Env, episodes: int, seed: int =
 
     def act(obs: np.ndarray) -> np.ndarray:
         ref = agent.fuse(agent._acting_guide, obs)
-        x = torch.as_tensor(np.asarray(obs, np.float32), device=agent.device)
-        action = agent.policy_action(x).float().cpu().numpy()
+        action = policy_mean(agent, obs)
         distances.append(float(np.linalg.norm(action - ref.a_ref)))
         return agent.rescaler.to_env(action)
 
