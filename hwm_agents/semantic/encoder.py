@@ -16,6 +16,7 @@ import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -89,7 +90,6 @@ class MiniLMEncoder:
 
     def __init__(self, folder: str | Path, max_length: int = 256) -> None:
         from safetensors.torch import load_file
-        from tokenizers import Tokenizer
 
         folder = Path(folder)
         if not isinstance(max_length, int) or max_length < 2:
@@ -122,11 +122,7 @@ class MiniLMEncoder:
         except KeyError as err:
             raise ValueError(f"{folder / 'model.safetensors'} lacks tensor {err}") from None
 
-        self._tokenizer = Tokenizer.from_file(str(folder / "tokenizer.json"))
-        # The file pads every text to 128; pad to the batch's longest instead (same result, faster).
-        self._tokenizer.no_padding()
-        self._tokenizer.enable_truncation(max_length=self.max_length)
-        self._tokenizer.enable_padding(pad_id=0, pad_token="[PAD]")
+        self._tokenizer = _batch_tokenizer(folder / "tokenizer.json", self.max_length)
 
     @classmethod
     def from_package(cls, package: str = MODEL_PACKAGE) -> MiniLMEncoder:
@@ -180,6 +176,26 @@ class MiniLMEncoder:
         m = mask.unsqueeze(-1).to(x.dtype)
         pooled = (x * m).sum(1) / m.sum(1).clamp(min=1e-9)
         return F.normalize(pooled, p=2.0, dim=1)
+
+
+def _batch_tokenizer(path: Path, max_length: int) -> Any:
+    """The file's tokenizer, truncating at `max_length` and padding each batch to its longest.
+
+    The file pads every text to 128; padding to the batch's longest gives the same embeddings,
+    faster. tokenizers 1.0 replaced the `enable_*` setters with `Padding`/`Truncation` values
+    and moved `encode_batch` onto `compile()`'s result; both APIs give the same encodings.
+    """
+    import tokenizers
+
+    tokenizer = tokenizers.Tokenizer.from_file(str(path))
+    if hasattr(tokenizer, "compile"):  # tokenizers >= 1.0
+        tokenizer.padding = tokenizers.Padding(pad_id=0, pad_token="[PAD]")
+        tokenizer.truncation = tokenizers.Truncation(max_length=max_length)
+        return tokenizer.compile()
+    tokenizer.no_padding()
+    tokenizer.enable_truncation(max_length=max_length)
+    tokenizer.enable_padding(pad_id=0, pad_token="[PAD]")
+    return tokenizer
 
 
 @functools.lru_cache(maxsize=1)
