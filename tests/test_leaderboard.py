@@ -268,7 +268,7 @@ def test_presets_load_and_expand(tmp_path):
     assert len(cpu) == 6 * 2
     assert [j.overrides["planning"] for j in cpu if j.entry == "metaworld_anchored"] == ["cpu"] * 2
     door = plan_jobs(load_preset("door"), tmp_path)
-    assert len(door) == 10 * 3
+    assert len(door) == 11 * 3
     assert {j.agent for j in door} == {"metaworld", "tdmpc2", "dreamerv3", "sac", "ppo"}
     assert [j.entry for j in door[:2]] == ["metaworld"] * 2  # the headline agent runs first
     assert {j.entry: j.steps for j in door}["ppo"] == 1_000_000
@@ -284,6 +284,12 @@ def test_presets_load_and_expand(tmp_path):
         "mpc_ref_coef": 0.3,
         "gate_prior": "plan",
         "planning": "cpu",
+    }
+    assert expert_critic.overrides.get("mpc_ref_radius") is None
+    trust = next(j for j in door if j.entry == "metaworld_trust_region")
+    assert trust.overrides["mpc_ref_radius"] == 0.1
+    assert {k: trust.overrides[k] for k in expert_critic.overrides if k != "mpc_ref_radius"} == {
+        k: v for k, v in expert_critic.overrides.items() if k != "mpc_ref_radius"
     }
 
 

@@ -461,10 +461,19 @@ def test_mppi_reference_probe_reports_ranks_the_reference_and_each_coef(
     assert rank and 1 <= int(rank.group(1)) <= agent.cfg.num_samples
     assert re.search(r"mean \|value\| [0-9.]+", out) and "a_ref alone" in out
     # π's distance from a_ref, and the cosine (nan where the agent acts exactly a_ref, as here)
-    pi = re.search(r"‖π − a_ref‖ mean ([0-9.]+), cos\(a − a_ref, π − a_ref\) mean (\S+)", out)
+    pi = re.search(r"‖π − a_ref‖ mean ([0-9.]+), cos\(a − a_ref, π − a_ref\) mean ([^;\s]+)", out)
     assert pi and float(pi.group(1)) > 0
     cos = float(pi.group(2))
     assert math.isnan(cos) or -1.0 <= cos <= 1.0
+    # the two value terms, a_ref's and the best candidate's: the best's sum cannot be lower
+    terms = re.search(
+        r"a_ref candidate: rewards (\S+) \+ terminal (\S+), MPPI's best: rewards (\S+) \+ "
+        r"terminal (\S+)",
+        out,
+    )
+    assert terms
+    ref_rewards, ref_terminal, best_rewards, best_terminal = map(float, terms.groups())
+    assert best_rewards + best_terminal >= ref_rewards + ref_terminal - 0.11  # printed to 0.1
     returns = re.search(r"mpc_ref_coef 30 \(value\): return ([0-9.]+)", out)
     assert returns and float(returns.group(1)) > 0
     probe.main([str(folder), "--episodes", "1", "--max-episode-steps", "20", "--reference-only"])

@@ -170,6 +170,19 @@ def test_plan_pessimism_scores_by_the_ensembles_mean_minus_its_spread():
     spread = agent.cfg.discount**agent.cfg.horizon * 2.0 * qs.std(0)
     assert (spread > 0).all()
     torch.testing.assert_close(pessimistic, mean_value - spread)
+    # the value's terms, as a probe reads them: they add up to it exactly
+    torch.nn.init.normal_(agent.model.reward[-1].weight, std=0.3)  # non-zero rewards
+    rewards, weight, q = agent._value_parts(z, actions, noise, members)
+    assert torch.equal(rewards + weight * q, estimate(z, actions, noise, members))
+    zt, expected = z, torch.zeros(6)
+    for t in range(agent.cfg.horizon):
+        za = torch.cat([zt, actions[t]], -1)
+        expected += agent.cfg.discount**t * agent.two_hot.decode(agent.model.reward(za))
+        zt = agent.model.dynamics(za)
+    assert expected.abs().max() > 0
+    torch.testing.assert_close(rewards, expected)
+    torch.testing.assert_close(weight, torch.full((6,), agent.cfg.discount**agent.cfg.horizon))
+    torch.testing.assert_close(q, qs.mean(0) - 2.0 * qs.std(0))
 
 
 def test_update_changes_weights_and_reports_losses():

@@ -6,7 +6,9 @@ seeds check a choice made on the leaderboard's), this reports:
    among MPPI's samples by the model's value estimate, how often it is an elite, the distance
    ‖a − a_ref‖ of the action taken, the candidates' mean |value|, and where the policy prior's
    mean action π lies (‖π − a_ref‖, and the cosine between a − a_ref and π − a_ref: whether
-   MPPI leaves a_ref in π's direction);
+   MPPI leaves a_ref in π's direction), and the value's two terms (the model's discounted
+   rewards over the horizon, γ^H·Q at its end) for the exact a_ref candidate and for MPPI's
+   best candidate: which of them makes MPPI leave a_ref;
 2. a_ref alone, with the run's learned gate (no TD-MPC2 at act time);
 3. the same as 1. with `mpc_ref_coef` = c at act time, for each `--coefs` value (in the units
    of `--scale`: absolute, or the candidates' mean |value|, `mpc_ref_scale`).
@@ -37,6 +39,7 @@ import hwm_envs  # noqa: F401
 from hwm_agents.common.config import ConfigError, parse_overrides
 from hwm_agents.common.evaluation import EvalResult, run_episodes
 from hwm_agents.hierarchical import MetaWorldAgent
+from hwm_agents.hierarchical.agent import Reference
 from hwm_zoo.train import EVAL_SEED
 
 
@@ -55,17 +58,20 @@ def guided_episodes(
 ) -> None:
     """The agent's own evaluation episodes (as `evaluate`), watching MPPI's last iteration."""
     values: list[torch.Tensor] = []
+    last_args: list[tuple[torch.Tensor, ...]] = []
     estimate = agent._value
 
     def spy(*args: torch.Tensor) -> torch.Tensor:
         value = estimate(*args)
         values.append(value.float())
+        last_args[:] = [args]
         return value
 
     agent._value = spy
     agent.bind(env)
     exact = agent.cfg.num_pi_trajs  # the first expert candidate is a_ref itself
     ranks, distances, scales, pi_distances, cosines = [], [], [], [], []
+    parts: list[tuple[float, float, float, float]] = []  # a_ref's and the best's two terms
 
     def act(obs: np.ndarray) -> np.ndarray:
         values.clear()
@@ -73,6 +79,7 @@ def guided_episodes(
         action = agent._guided_action(obs, ref, deterministic=True)
         order = torch.argsort(values[-1], descending=True)
         ranks.append(int((order == exact).nonzero()[0]) + 1)
+        parts.append(value_terms(agent, ref, last_args[0], (exact, int(order[0]))))
         scales.append(float(values[-1].abs().mean()))
         offset = action - ref.a_ref
         distances.append(float(np.linalg.norm(offset)))
@@ -88,6 +95,7 @@ def guided_episodes(
     finally:
         agent._value = estimate
     ranks_arr = np.array(ranks)
+    terms = np.median(np.array(parts), axis=0)
     print(
         f"{label}: return {result.mean_return:.1f} ± {result.std_return:.1f}, length "
         f"{np.mean(result.lengths):.0f}, {successes(result)}; a_ref's rank among MPPI's "
@@ -97,9 +105,30 @@ def guided_episodes(
         f"{len(ranks)} steps; ‖a − a_ref‖ mean {np.mean(distances):.2f}; the candidates' mean "
         f"|value| {np.median(scales):.1f} (median over steps); the policy prior's mean action "
         f"π: ‖π − a_ref‖ mean {np.mean(pi_distances):.2f}, cos(a − a_ref, π − a_ref) mean "
-        f"{np.mean(cosines) if cosines else float('nan'):.2f}",
+        f"{np.mean(cosines) if cosines else float('nan'):.2f}; value terms (median over steps), "
+        f"the a_ref candidate: rewards {terms[0]:.1f} + terminal {terms[1]:.1f}, MPPI's best: "
+        f"rewards {terms[2]:.1f} + terminal {terms[3]:.1f}",
         flush=True,
     )
+
+
+@torch.no_grad()
+def value_terms(
+    agent: MetaWorldAgent, ref: Reference, args: tuple[torch.Tensor, ...], pick: tuple[int, int]
+) -> tuple[float, float, float, float]:
+    """The last MPPI iteration's value terms (discounted rewards, γ^H·alive·Q) of two of its
+    candidates, recomputed with the same inputs (and a_ref, which the terminal action may use)."""
+    z, actions, pi_noise, members = args
+    idx = torch.tensor(pick, device=z.device)
+    agent._reference = ref
+    try:
+        with agent._autocast():
+            rewards, weight, q = agent._value_parts(z[idx], actions[:, idx], pi_noise[idx], members)
+    finally:
+        agent._reference = None
+    terminal = (weight * q).float()
+    rewards = rewards.float()
+    return (float(rewards[0]), float(terminal[0]), float(rewards[1]), float(terminal[1]))
 
 
 def reference_alone(

@@ -11,6 +11,7 @@ import json
 import sys
 import warnings
 from collections.abc import Callable, Sequence
+from importlib.resources import files
 from typing import Any
 
 Handler = Callable[[argparse.Namespace], int]
@@ -349,10 +350,15 @@ def _add_leaderboard(sub: argparse._SubParsersAction) -> None:
         "curves_<task>.png to --out. Without --preset the quick preset applies; the other "
         "flags override the preset's choices.",
     )
+    presets = sorted(
+        f.name.removesuffix(".yaml")
+        for f in (files("hwm_zoo") / "configs" / "presets").iterdir()
+        if f.name.endswith(".yaml")
+    )
     p.add_argument(
         "--preset",
         default="quick",
-        help="a preset of zoo/configs/presets (quick, cpu, paper, tiny) or the path of "
+        help=f"a preset of zoo/configs/presets ({', '.join(presets)}) or the path of "
         "a preset YAML (default: quick)",
     )
     p.add_argument(

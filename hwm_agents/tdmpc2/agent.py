@@ -171,6 +171,14 @@ class TDMPC2(ReplayAgent):
         """V = Σ_t γ^t R(z_t, a_t) + γ^H Q(z_H, a_H), masked after a predicted end, a_H π's
         sample (`_terminal_action`); Q is the members' mean, minus `plan_pessimism` times their
         std when that is > 0."""
+        rewards, weight, q = self._value_parts(z, actions, pi_noise, members)
+        return rewards + weight * q
+
+    def _value_parts(
+        self, z: torch.Tensor, actions: torch.Tensor, pi_noise: torch.Tensor, members: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """`_estimate_value`'s terms, per candidate: the discounted rewards, γ^H times the
+        predicted survival, and the terminal Q (kept apart so a probe can see which one ranks)."""
         cfg, m = self.cfg, self.model
         value = torch.zeros(z.shape[0], device=z.device)
         alive = torch.ones_like(value)
@@ -188,7 +196,7 @@ class TDMPC2(ReplayAgent):
         q = qs.mean(0)
         if cfg.plan_pessimism > 0:
             q = q - cfg.plan_pessimism * qs.std(0)
-        return value + discount * alive * q
+        return value, discount * alive, q
 
     @torch.no_grad()
     def plan(self, obs: torch.Tensor, deterministic: bool = False) -> torch.Tensor:

@@ -7,7 +7,10 @@
 #   17.1 (0 of 3) at 40k. Forked from its 25k checkpoint with only this key changed
 #   (tools/fork_run.py; zoo/results/reference/door/forks/anchored_reference_critic_25k): 842.9 /
 #   591.7 / 842.5 at 30k / 35k / 40k (3 / 2 / 3 of 3), acting 0.08 from a_ref at 35k where the
-#   anchored run acted 0.25. One seed and one fork: this entry runs it from step 0.
+#   anchored run acted 0.25. Neither held: the fork fell to 288.0 / 294.6 at 45k / 50k, and this
+#   entry from step 0 evaluates 3.9 at 5k and 313.9 at 10k (seed 0; 15 of 17 training episodes
+#   fell): MPPI leaves a_ref for candidates whose terminal Q is extrapolation.
+#   metaworld_trust_region adds the trust region that keeps it on the experts.
 # Everything else as zoo/configs/agents/metaworld_anchored.yaml (see there for each key).
 agent: metaworld
 default:

@@ -2,18 +2,19 @@
 # ablations against flat TD-MPC2 on the door, 3 seeds, 50k env steps each, every model-based
 # entry with the same 1M model and CPU planning; then DreamerV3-lite (small, 50k) and the
 # model-free baselines at the cpu preset's budgets (SAC 200k, PPO 1M env steps: they are cheap
-# per step and need many more), and two variants of ours: metaworld_anchored (the gate starts
-# at the plan's weights and MPPI pays for straying from a_ref; see its YAML) and the same with a
-# critic of the experts, metaworld_expert_critic. 30 jobs; a model-based one takes ~4 h on one
-# core (TD-MPC2 1M with CPU planning trains ~3.5-4 env steps/s on one thread): days on 2 cores, hours on a
-# cluster (`--backend ray`). The bar to aim at: MetaWorld clears the door's 600 where TD-MPC2
-# does not.
+# per step and need many more), and three variants of ours, each adding one thing to the one
+# before: metaworld_anchored (the gate starts at the plan's weights and MPPI pays for straying
+# from a_ref), metaworld_expert_critic (a critic of the experts) and metaworld_trust_region
+# (MPPI within 0.1 of a_ref); see their YAMLs. 33 jobs; measured on one core, a
+# MetaWorld-family job takes ~6.8 h (its evaluations run 1000-step MPPI episodes), TD-MPC2
+# 5.3 h, DreamerV3-lite ~8.3 h: about 190 core-hours, days on 2 cores, hours on a cluster
+# (`--backend ray`). The bar to aim at: MetaWorld clears the door's 600 where TD-MPC2 does not.
 description: >-
   50k env steps per model-based run (HumanoidBench trains 2M): the question is whether the
   experts' guidance opens the door early, where flat TD-MPC2 cannot yet.
 # the headline pair first: a sweep stopped early has compared them
-agents: [metaworld, tdmpc2, metaworld_anchored, metaworld_expert_critic, metaworld_uniform,
-         metaworld_no_gate, metaworld_no_guidance, dreamerv3, sac, ppo]
+agents: [metaworld, tdmpc2, metaworld_anchored, metaworld_expert_critic, metaworld_trust_region,
+         metaworld_uniform, metaworld_no_gate, metaworld_no_guidance, dreamerv3, sac, ppo]
 ours: metaworld
 tasks: [door]
 seeds: [0, 1, 2]
@@ -30,6 +31,7 @@ overrides:
   metaworld: {model_size: 1M, planning: cpu}
   metaworld_anchored: {model_size: 1M, planning: cpu}
   metaworld_expert_critic: {model_size: 1M, planning: cpu}
+  metaworld_trust_region: {model_size: 1M, planning: cpu}
   metaworld_uniform: {model_size: 1M, planning: cpu}
   metaworld_no_gate: {model_size: 1M, planning: cpu}
   metaworld_no_guidance: {model_size: 1M, planning: cpu}
