@@ -275,3 +275,44 @@ def test_fork_continues_a_job_from_an_earlier_checkpoint_under_changed_settings(
     with pytest.raises(SystemExit):
         tool.main([str(source), str(tmp_path / "fork3"), "--set", "num_q=3"])
     assert "forkable" in capsys.readouterr().err
+
+
+def test_constraints_pin_every_requirement_within_its_declared_range(load_tool):
+    """constraints.txt (what `make setup` installs) must cover pyproject.toml: a requirement
+    missing from it, or pinned outside its range, would float or fail to install in CI."""
+    from packaging.requirements import Requirement
+    from packaging.utils import canonicalize_name
+
+    tool = load_tool("install_requirements")
+    pins = {}
+    for line in tool.CONSTRAINTS.read_text().splitlines():
+        if line and not line.startswith("#"):
+            name, _, version = line.partition("==")
+            assert version and "+" not in version, f"not a plain pin: {line!r}"
+            pins[canonicalize_name(name)] = version
+    normal, no_deps = tool.requirements({"dev", "ray"})
+    for spec in normal + no_deps:
+        requirement = Requirement(spec)
+        name = canonicalize_name(requirement.name)
+        assert name in pins, f"{requirement.name} is not pinned in constraints.txt"
+        assert requirement.specifier.contains(pins[name], prereleases=True), (
+            f"constraints.txt pins {requirement.name}=={pins[name]}, outside {spec!r}"
+        )
+
+
+def test_frozen_constraints_drop_hwm_editables_and_local_labels(load_tool):
+    tool = load_tool("install_requirements")
+    freeze = "-e git+https://x/hwm#egg=hwm\nhwm==0.1.0\ntorch==2.13.0+cpu\nZeta==1\nalpha==2\n"
+    pins = [line for line in tool.frozen_constraints(freeze).splitlines() if "==" in line]
+    assert pins == ["alpha==2", "torch==2.13.0", "Zeta==1"]
+    with pytest.raises(ValueError, match="no pinned packages"):
+        tool.frozen_constraints("-e /src/hwm\n")
+
+
+def test_install_requirements_runs_pip_under_the_constraints_unless_latest():
+    script = [sys.executable, str(ROOT / "tools" / "install_requirements.py"), "--dry-run"]
+    pinned = subprocess.run(script, check=True, capture_output=True, text=True).stdout
+    latest = subprocess.run([*script, "--latest"], check=True, capture_output=True, text=True)
+    commands = pinned.splitlines()
+    assert commands and all(f"-c {ROOT / 'constraints.txt'}" in c for c in commands)
+    assert "constraints.txt" not in latest.stdout
