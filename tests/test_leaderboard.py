@@ -13,6 +13,7 @@ import pytest
 
 from hwm_zoo.cli import main
 from hwm_zoo.leaderboard import load_preset, plan_jobs, steps_to_convergence
+from hwm_zoo.leaderboard.config import budget_text
 
 JOB = Path("tdmpc2") / "stand" / "seed0"  # a job folder of the tiny preset, under its --out
 
@@ -267,8 +268,13 @@ def test_presets_load_and_expand(tmp_path):
     cpu = plan_jobs(load_preset("cpu"), tmp_path)
     assert len(cpu) == 6 * 2
     assert [j.overrides["planning"] for j in cpu if j.entry == "metaworld_anchored"] == ["cpu"] * 2
-    door = plan_jobs(load_preset("door"), tmp_path)
+    assert {j.final_eval_episodes for j in jobs} == {quick.value("eval_episodes", "ppo")}
+    door_preset = load_preset("door")
+    door = plan_jobs(door_preset, tmp_path)
     assert len(door) == 11 * 3
+    # the table's result over 10 episodes, the curve's points over 3
+    assert {(j.eval_episodes, j.final_eval_episodes) for j in door} == {(3, 10)}
+    assert "over 3 episodes, the last one over 10;" in budget_text(door_preset)
     assert {j.agent for j in door} == {"metaworld", "tdmpc2", "dreamerv3", "sac", "ppo"}
     assert [j.entry for j in door[:2]] == ["metaworld"] * 2  # the headline agent runs first
     assert {j.entry: j.steps for j in door}["ppo"] == 1_000_000

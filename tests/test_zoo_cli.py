@@ -56,12 +56,16 @@ def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
         "100",
         "--eval-episodes",
         "1",
+        "--final-eval-episodes",
+        "2",
         "--checkpoint-every",
         "100",
         *TINY_TDMPC2,
     ]
     assert main([*args, "--steps", "200"]) == 0
     assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100, 200]
+    # only the last evaluation, the one the table reports, runs the final episode count
+    assert [int(r["episodes"]) for r in _rows(out / "eval.csv")] == [1, 1, 2]
     record = json.loads((out / "result.json").read_text())
     assert record["finished"] and record["num_timesteps"] == 200
     assert record["config"]["mlp_dim"] == 64 and "hardware" in record and "commit" in record
@@ -129,6 +133,9 @@ def test_train_job_errors_are_clear(tmp_path, capsys):
     )
     assert "did you mean horizon" in capsys.readouterr().err
     assert main(["train", "tdmpc2", "Pendulum-v1", "--steps", "0", "--out", out]) == 2
+    zero = ["--final-eval-episodes", "0"]
+    assert main(["train", "tdmpc2", "Pendulum-v1", "--steps", "10", "--out", out, *zero]) == 2
+    assert "final_eval_episodes" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["train", "nosuchagent", "Pendulum-v1", "--steps", "10", "--out", out])
 

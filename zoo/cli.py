@@ -292,6 +292,12 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--eval-every", type=int, default=5000)
     p.add_argument("--eval-episodes", type=int, default=5)
+    p.add_argument(
+        "--final-eval-episodes",
+        type=int,
+        default=None,
+        help="episodes of the last evaluation, at --steps (default: --eval-episodes)",
+    )
     p.add_argument("--checkpoint-every", type=int, default=5000)
     p.add_argument("--progress", action="store_true", help="show a progress bar")
     p.add_argument(
@@ -323,6 +329,7 @@ def _train(args: argparse.Namespace) -> int:
             seed=args.seed,
             eval_every=args.eval_every,
             eval_episodes=args.eval_episodes,
+            final_eval_episodes=args.final_eval_episodes,
             checkpoint_every=args.checkpoint_every,
             progress=args.progress,
             log=lambda row: print(row, flush=True),

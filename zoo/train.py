@@ -43,15 +43,18 @@ def run_job(
 ) -> dict[str, Any]:
     """Train, evaluate and checkpoint; returns the result record (also in result.json).
 
-    Options: overrides, seed, eval_every, eval_episodes, checkpoint_every, progress, log (see
+    Options: overrides, seed, eval_every, eval_episodes, final_eval_episodes (the last
+    evaluation's, at `steps`; default eval_episodes), checkpoint_every, progress, log (see
     `_run_job`). The job folder is locked while the job runs: a second process on the same
     folder is refused instead of interleaving checkpoints.
     """
-    budgets = [steps] + [
-        options.get(k, 1) for k in ("eval_every", "eval_episodes", "checkpoint_every")
-    ]
-    if any(not isinstance(b, int) or b < 1 for b in budgets):
-        raise ValueError("steps, eval_every, eval_episodes and checkpoint_every must be >= 1")
+    keys = ("eval_every", "eval_episodes", "final_eval_episodes", "checkpoint_every")
+    budgets = [steps] + [options[k] for k in keys if options.get(k) is not None]
+    if any(not isinstance(b, int) or isinstance(b, bool) or b < 1 for b in budgets):
+        raise ValueError(
+            "steps, eval_every, eval_episodes, final_eval_episodes and checkpoint_every must be "
+            "integers >= 1"
+        )
     with run_lock(out):
         return _run_job(agent_name, env_id, steps, Path(out), **options)
 
@@ -66,6 +69,7 @@ def _run_job(
     seed: int = 0,
     eval_every: int = 5000,
     eval_episodes: int = 5,
+    final_eval_episodes: int | None = None,
     checkpoint_every: int = 5000,
     progress: bool = False,
     log: Any = print,
@@ -104,7 +108,9 @@ def _run_job(
     started = time.time()
 
     def evaluate() -> None:
-        result = agent.evaluate(eval_env, eval_episodes, seed=EVAL_SEED)
+        last = agent.num_timesteps >= steps
+        episodes = (final_eval_episodes or eval_episodes) if last else eval_episodes
+        result = agent.evaluate(eval_env, episodes, seed=EVAL_SEED)
         row = {
             "step": agent.num_timesteps,
             "wall_s": round(wall + time.time() - started, 1),

@@ -26,7 +26,16 @@ TASKS: tuple[str, ...] = tuple(task for task, _ in ENV_IDS.values())
 ENV_ID_OF: dict[str, str] = {task: env_id for env_id, (task, _) in ENV_IDS.items()}
 BAR_OF: dict[str, float] = {task: bar for task, bar in ENV_IDS.values()}
 RUNTIME_KEYS = ("threads", "device")  # may differ between the runs of one job folder
-PER_ENTRY_KEYS = ("steps", "eval_every", "eval_episodes", "checkpoint_every", "gpus_per_job")
+PER_ENTRY_KEYS = (
+    "steps",
+    "eval_every",
+    "eval_episodes",
+    "final_eval_episodes",
+    "checkpoint_every",
+    "gpus_per_job",
+)
+OPTIONAL_KEYS = {"checkpoint_every": "eval_every", "final_eval_episodes": "eval_episodes"}
+"""Per-entry keys that may be None, and the key they then take their value from."""
 
 
 class LeaderboardError(ValueError):
@@ -133,8 +142,11 @@ def _check_per_entry(key: str, value: Any, entries: tuple[str, ...]) -> None:
 class Preset:
     """A sweep: entries × tasks × seeds, with budgets and how the table reads them.
 
-    `steps`, `eval_every`, `eval_episodes`, `checkpoint_every` and `gpus_per_job` are a number or
-    a mapping `{entry: number, default: number}` (model-based agents get fewer steps on CPU).
+    `steps`, `eval_every`, `eval_episodes`, `final_eval_episodes`, `checkpoint_every` and
+    `gpus_per_job` are a number or a mapping `{entry: number, default: number}` (model-based
+    agents get fewer steps on CPU). `final_eval_episodes` is the last evaluation's, the one the
+    table reports: more episodes there than along the curve make the result less noisy (on door
+    one fall in 3 episodes moves the mean by ~280) at a fraction of the cost.
     """
 
     name: str
@@ -145,6 +157,7 @@ class Preset:
     seeds: tuple[int, ...] = (0,)
     eval_every: Any = 5000
     eval_episodes: Any = 5
+    final_eval_episodes: Any = None  # None: eval_episodes
     checkpoint_every: Any = None  # None: eval_every
     threads_per_job: int = 1  # torch threads (and OMP_NUM_THREADS) of every job
     gpus_per_job: Any = 0  # what a Ray task reserves; the local backend uses device="auto"
@@ -175,7 +188,7 @@ class Preset:
             raise ValueError(f"key 'threads_per_job': must be >= 1, got {self.threads_per_job}")
         for key in PER_ENTRY_KEYS:
             value = getattr(self, key)
-            if not (key == "checkpoint_every" and value is None):
+            if not (key in OPTIONAL_KEYS and value is None):
                 _check_per_entry(key, value, self.agents)
         for key, names in (
             ("ours", [self.ours] if self.ours else []),
@@ -198,10 +211,10 @@ class Preset:
             )
 
     def value(self, key: str, entry: str) -> Any:
-        """A per-entry setting for `entry` (`checkpoint_every` falls back to `eval_every`)."""
+        """A per-entry setting for `entry` (an unset key of OPTIONAL_KEYS takes its fallback's)."""
         value = getattr(self, key)
-        if key == "checkpoint_every" and value is None:
-            return self.value("eval_every", entry)
+        if key in OPTIONAL_KEYS and value is None:
+            return self.value(OPTIONAL_KEYS[key], entry)
         return value.get(entry, value.get("default")) if isinstance(value, Mapping) else value
 
     @property
@@ -269,6 +282,7 @@ class Job:
     overrides: dict[str, Any]
     folder: Path
     video: bool = False
+    final_eval_episodes: int | None = None  # the last evaluation's; None: eval_episodes
 
     @property
     def key(self) -> str:
@@ -332,6 +346,7 @@ def plan_jobs(preset: Preset, out: str | Path) -> list[Job]:
                     steps=preset.value("steps", entry_name),
                     eval_every=preset.value("eval_every", entry_name),
                     eval_episodes=preset.value("eval_episodes", entry_name),
+                    final_eval_episodes=preset.value("final_eval_episodes", entry_name),
                     checkpoint_every=preset.value("checkpoint_every", entry_name),
                     threads=preset.threads_per_job,
                     gpus=float(preset.value("gpus_per_job", entry_name)),
@@ -377,12 +392,14 @@ def budget_text(preset: Preset) -> str:
     """The sweep's budget in plain words, printed before it runs and above the table."""
     seeds, threads = len(preset.seeds), preset.threads_per_job
     episodes = _per_entry_text(preset, "eval_episodes")
+    final = _per_entry_text(preset, "final_eval_episodes")
     text = (
         f"{preset.name} preset: {seeds} seed{'s' * (seeds > 1)} "
         f"({', '.join(map(str, preset.seeds))}) on {', '.join(preset.tasks)}; env steps per "
         f"run: {_per_entry_text(preset, 'steps')}; evaluation every "
         f"{_per_entry_text(preset, 'eval_every')} steps over {episodes} "
-        f"episode{'' if episodes == '1' else 's'}; {threads} torch "
+        f"episode{'' if episodes == '1' else 's'}"
+        f"{'' if final == episodes else f', the last one over {final}'}; {threads} torch "
         f"thread{'s' * (threads > 1)} per job."
     )
     return text + (f"\n{' '.join(preset.description.split())}" if preset.description else "")

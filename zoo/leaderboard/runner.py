@@ -56,6 +56,7 @@ def execute(job: Job) -> Outcome:
             seed=job.seed,
             eval_every=job.eval_every,
             eval_episodes=job.eval_episodes,
+            final_eval_episodes=job.final_eval_episodes,
             checkpoint_every=job.checkpoint_every,
             log=report,
         )

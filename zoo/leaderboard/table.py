@@ -330,8 +330,9 @@ def format_markdown(table: dict[str, Any]) -> str:
 
 NOTES = """
 Return: the mean evaluation return of the run's last evaluation (deterministic actions, fixed
-seeds), then mean ± std over seeds (no ± with one seed). Success: the share of those episodes
-whose return reached the task's bar. Steps to convergence: the first evaluation from which the
+seeds, over the last evaluation's episodes given above), then mean ± std over seeds (no ± with
+one seed). Success: the share of those episodes whose return reached the task's bar.
+Steps to convergence: the first evaluation from which the
 mean return stays at or above the bar, else the first step from which the 3-evaluation moving
 average stays within 5% of the bar of its final value (at least two evaluations in that plateau,
 which must lie more than that above the first evaluation), else "—"; averaged over the seeds that

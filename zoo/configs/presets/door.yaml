@@ -21,6 +21,10 @@ seeds: [0, 1, 2]
 steps: {default: 50000, sac: 200000, ppo: 1000000}
 eval_every: {default: 5000, sac: 20000, ppo: 50000}
 eval_episodes: 3
+# The table's result: the last evaluation, over 10 episodes. The experts fall in about 1 of 10
+# door episodes (the plan alone: 9 of 10; a_ref alone on metaworld_trust_region's 10k
+# checkpoint: 9 of 10), and over 3 episodes one fall moves the mean by ~280, below the bar.
+final_eval_episodes: 10
 checkpoint_every: {default: 2500, sac: 20000, ppo: 50000}
 threads_per_job: 1
 reference_experts: true
