@@ -1,6 +1,7 @@
 """The leaderboard: the tiny preset end to end (local and Ray), skip, resume, failures, errors."""
 
 import csv
+import dataclasses
 import json
 import os
 import signal
@@ -319,6 +320,17 @@ def _fake_run(job, returns, finished=True):
             }
         )
     )
+
+
+def test_a_finished_job_is_done_only_with_its_final_episodes(tmp_path):
+    preset = tmp_path / "mine.yaml"
+    preset.write_text(
+        "agents: [ppo]\ntasks: [stand]\nsteps: 2000\neval_every: 1000\neval_episodes: 1\n"
+    )
+    (job,) = plan_jobs(load_preset(str(preset)), tmp_path / "out")
+    _fake_run(job, [5, 10, 20])  # its last evaluation ran 1 episode
+    assert job.done() and dataclasses.replace(job, final_eval_episodes=1).done()
+    assert not dataclasses.replace(job, final_eval_episodes=3).done()
 
 
 def test_table_marks_partial_runs_and_computes_the_improvement(tmp_path):

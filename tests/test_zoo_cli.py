@@ -88,6 +88,29 @@ def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
     assert fresh["wall_s"] < record["wall_s"] + 60 and len(fresh["segments"]) == 1
 
 
+def test_a_finished_job_asked_for_more_final_episodes_is_evaluated_again(tmp_path, capsys):
+    out = tmp_path / "job"
+    args = ["train", "tdmpc2", "Pendulum-v1", "--out", str(out), "--steps", "100"]
+    args += ["--eval-every", "100", "--eval-episodes", "1", "--checkpoint-every", "100"]
+    assert main([*args, *TINY_TDMPC2]) == 0
+    before = _rows(out / "eval.csv")
+    assert main([*args, *TINY_TDMPC2, "--final-eval-episodes", "2"]) == 0
+    assert "ran again over 2 episodes" in capsys.readouterr().out
+    after = _rows(out / "eval.csv")
+    assert [(r["step"], r["episodes"]) for r in after] == [("0", "1"), ("100", "2")]
+    assert after[0] == before[0] and after[1]["wall_s"] == before[1]["wall_s"]
+    record = json.loads((out / "result.json").read_text())
+    assert record["final_evaluation"]["replaced"] == before[1]
+    assert record["finished"] and record["final_evaluation"]["episodes"] == 2
+    assert main([*args, *TINY_TDMPC2, "--final-eval-episodes", "2"]) == 0  # now it is done
+    assert "finished already" in capsys.readouterr().out
+    for path in out.glob("checkpoint.*"):
+        path.unlink()
+    assert main([*args, *TINY_TDMPC2, "--final-eval-episodes", "3"]) == 2
+    assert "its checkpoint is gone" in capsys.readouterr().err
+    assert _rows(out / "eval.csv") == after  # nothing lost
+
+
 def test_a_finished_sac_job_drops_its_replay_buffer_and_can_still_be_extended(tmp_path, capsys):
     out = tmp_path / "sac"
     args = ["train", "sac", "Pendulum-v1", "--out", str(out), "--eval-episodes", "1"]

@@ -340,6 +340,7 @@ def _train(args: argparse.Namespace) -> int:
         ValueError,
         TypeError,
         KeyError,
+        FileNotFoundError,
         RunLockedError,
         gym.error.Error,
     ) as err:

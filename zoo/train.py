@@ -26,7 +26,7 @@ import hwm_envs  # noqa: F401
 from hwm_agents.common.agent import Agent
 from hwm_agents.common.checkpoint import atomic_write_text, checkpoint_exists, run_lock
 from hwm_agents.common.config import parse_overrides, to_dict
-from hwm_agents.common.logging import CSVLogger, truncate_log
+from hwm_agents.common.logging import CSVLogger, last_row, truncate_log
 from hwm_agents.common.provenance import provenance
 from hwm_agents.registry import agent_class
 
@@ -78,6 +78,8 @@ def _run_job(
     if result_path.is_file():
         record = json.loads(result_path.read_text())
         if record.get("finished") and record.get("steps") == steps:
+            if final_eval_episodes and final_episodes(out) < final_eval_episodes:
+                return evaluate_again(agent_name, env_id, out, record, final_eval_episodes, log)
             log(f"{out}: finished already, skipped")
             return record
     values = parse_overrides(overrides) if isinstance(overrides, list) else dict(overrides or {})
@@ -154,6 +156,50 @@ def _run_job(
     save_final(agent, ckpt)
     record = write_record(finished=True)
     plot_curve(out)
+    return record
+
+
+def final_episodes(out: str | Path) -> int:
+    """How many episodes the last evaluation of job folder `out` ran (0: none logged)."""
+    row = last_row(Path(out) / "eval.csv")
+    return int(float(row["episodes"])) if row else 0
+
+
+def evaluate_again(
+    agent_name: str, env_id: str, out: Path, record: dict[str, Any], episodes: int, log: Any
+) -> dict[str, Any]:
+    """A finished job's last evaluation, run again from its final checkpoint over `episodes`
+    (a preset that asks for more final episodes than the run used): the row it replaces, and
+    the commit that ran it, go into result.json's `final_evaluation`."""
+    ckpt, steps = out / "checkpoint", record["steps"]
+    if not checkpoint_exists(ckpt):
+        raise FileNotFoundError(
+            f"{out}: its last evaluation ran {final_episodes(out)} episodes, fewer than the "
+            f"{episodes} asked for, and its checkpoint is gone, so it cannot be evaluated again"
+        )
+    env, eval_env = gym.make(env_id), gym.make(env_id)
+    agent = agent_class(agent_name).load(ckpt, env)
+    if agent.num_timesteps != steps:
+        raise ValueError(f"{ckpt}: at step {agent.num_timesteps}, not the finished {steps}")
+    started = time.time()
+    result = agent.evaluate(eval_env, episodes, seed=EVAL_SEED)
+    replaced = last_row(out / "eval.csv") or {}
+    row = {
+        "step": steps,
+        "wall_s": float(replaced.get("wall_s", record.get("wall_s", 0.0))),
+        **{k: round(v, 3) for k, v in result.summary().items()},
+    }
+    truncate_log(out / "eval.csv", steps - 1)
+    CSVLogger(out / "eval.csv").log(row)
+    record["final_evaluation"] = {
+        "episodes": episodes,
+        "replaced": replaced,
+        "commit": provenance()["commit"],
+        "wall_s": round(time.time() - started, 1),
+    }
+    atomic_write_text(out / "result.json", json.dumps(record, indent=1) + "\n")
+    plot_curve(out)
+    log(f"{out}: finished; its last evaluation ran again over {episodes} episodes: {row}")
     return record
 
 

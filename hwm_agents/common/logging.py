@@ -63,6 +63,16 @@ class Progress:
             self.bar.close()
 
 
+def last_row(path: str | Path) -> dict[str, str] | None:
+    """The last row of CSV log `path` as {column: text}, or None when it has no rows."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return rows[-1] if rows else None
+
+
 def truncate_log(path: str | Path, max_step: int, key: str = "step") -> int:
     """Drop the rows of CSV log `path` past `max_step` (written after the checkpoint a run
     resumes from, so they would be logged twice); returns how many were dropped."""

@@ -298,9 +298,14 @@ class Job:
         return json.loads(path.read_text()) if path.is_file() else None
 
     def done(self) -> bool:
-        """Finished at this budget (and recorded, when a video is asked for)."""
+        """Finished at this budget, its last evaluation over the episodes asked for (and
+        recorded, when a video is asked for)."""
+        from hwm_zoo.train import final_episodes
+
         record = self.record()
         finished = bool(record and record.get("finished") and record.get("steps") == self.steps)
+        if finished and self.final_eval_episodes:  # else run_job evaluates it again
+            finished = final_episodes(self.folder) >= self.final_eval_episodes
         return finished and (not self.video or (self.folder / "eval.mp4").is_file())
 
 
