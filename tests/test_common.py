@@ -319,6 +319,26 @@ def test_truncate_log_drops_rows_past_the_checkpoint(tmp_path):
     assert truncate_log(tmp_path / "missing.csv", 0) == 0
 
 
+def test_replace_last_row_rewrites_only_the_last_row(tmp_path):
+    from hwm_agents.common.logging import last_row, replace_last_row
+
+    path = tmp_path / "eval.csv"
+    logger = CSVLogger(path)
+    for step in (0, 100):
+        logger.log({"step": step, "return": 1.0, "episodes": 3})
+    replaced = replace_last_row(path, {"step": 100, "return": 2.25, "episodes": 10})
+    assert replaced == {"step": "100", "return": "1", "episodes": "3"}
+    assert path.read_text().splitlines() == ["step,return,episodes", "0,1,3", "100,2.25,10"]
+    assert last_row(path) == {"step": "100", "return": "2.25", "episodes": "10"}
+    with pytest.raises(ValueError, match="not in its header"):
+        replace_last_row(path, {"step": 100, "loss": 0.0})
+    assert last_row(path)["episodes"] == "10"  # refused: nothing changed
+    (tmp_path / "empty.csv").write_text("step,return\n")
+    with pytest.raises(ValueError, match="no row to replace"):
+        replace_last_row(tmp_path / "empty.csv", {"step": 0})
+    assert last_row(tmp_path / "empty.csv") is None and last_row(tmp_path / "none.csv") is None
+
+
 def test_csv_logger_appends_with_a_fixed_header(tmp_path):
     logger = CSVLogger(tmp_path / "log.csv")
     logger.log({"step": 1, "return": 0.5})

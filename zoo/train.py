@@ -26,7 +26,7 @@ import hwm_envs  # noqa: F401
 from hwm_agents.common.agent import Agent
 from hwm_agents.common.checkpoint import atomic_write_text, checkpoint_exists, run_lock
 from hwm_agents.common.config import parse_overrides, to_dict
-from hwm_agents.common.logging import CSVLogger, last_row, truncate_log
+from hwm_agents.common.logging import CSVLogger, last_row, replace_last_row, truncate_log
 from hwm_agents.common.provenance import provenance
 from hwm_agents.registry import agent_class
 
@@ -162,7 +162,7 @@ def _run_job(
 def final_episodes(out: str | Path) -> int:
     """How many episodes the last evaluation of job folder `out` ran (0: none logged)."""
     row = last_row(Path(out) / "eval.csv")
-    return int(float(row["episodes"])) if row else 0
+    return int(float(row.get("episodes") or 0)) if row else 0
 
 
 def evaluate_again(
@@ -181,16 +181,17 @@ def evaluate_again(
     agent = agent_class(agent_name).load(ckpt, env)
     if agent.num_timesteps != steps:
         raise ValueError(f"{ckpt}: at step {agent.num_timesteps}, not the finished {steps}")
+    last = last_row(out / "eval.csv") or {}
+    if int(float(last.get("step", -1))) != steps:
+        raise ValueError(f"{out}/eval.csv: its last row is not at the finished step {steps}")
     started = time.time()
     result = agent.evaluate(eval_env, episodes, seed=EVAL_SEED)
-    replaced = last_row(out / "eval.csv") or {}
     row = {
         "step": steps,
-        "wall_s": float(replaced.get("wall_s", record.get("wall_s", 0.0))),
+        "wall_s": float(last["wall_s"]),  # the training run's clock, not this evaluation's
         **{k: round(v, 3) for k, v in result.summary().items()},
     }
-    truncate_log(out / "eval.csv", steps - 1)
-    CSVLogger(out / "eval.csv").log(row)
+    replaced = replace_last_row(out / "eval.csv", row)
     record["final_evaluation"] = {
         "episodes": episodes,
         "replaced": replaced,

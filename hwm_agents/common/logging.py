@@ -30,9 +30,11 @@ class CSVLogger:
         if unknown:
             raise ValueError(f"{self.path}: columns {sorted(unknown)} are not in its header")
         with open(self.path, "a", newline="") as f:
-            csv.DictWriter(f, self.fields).writerow(
-                {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()}
-            )
+            csv.DictWriter(f, self.fields).writerow(_formatted(row))
+
+
+def _formatted(row: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()}
 
 
 class Progress:
@@ -71,6 +73,28 @@ def last_row(path: str | Path) -> dict[str, str] | None:
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     return rows[-1] if rows else None
+
+
+def replace_last_row(path: str | Path, row: Mapping[str, Any]) -> dict[str, str]:
+    """Replace the last row of CSV log `path` by `row` in one atomic write (a crash leaves the
+    old file or the new one, never a file without either row); returns the row replaced."""
+    from hwm_agents.common.checkpoint import atomic_write_text
+
+    path = Path(path)
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        rows, fields = list(reader), list(reader.fieldnames or [])
+    if not rows:
+        raise ValueError(f"{path} has no row to replace")
+    unknown = set(row) - set(fields)
+    if unknown:
+        raise ValueError(f"{path}: columns {sorted(unknown)} are not in its header")
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fields)
+    writer.writeheader()
+    writer.writerows([*rows[:-1], _formatted(row)])
+    atomic_write_text(path, buffer.getvalue())
+    return rows[-1]
 
 
 def truncate_log(path: str | Path, max_step: int, key: str = "step") -> int:
