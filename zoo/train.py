@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -112,12 +113,7 @@ def _run_job(
     def evaluate() -> None:
         last = agent.num_timesteps >= steps
         episodes = (final_eval_episodes or eval_episodes) if last else eval_episodes
-        result = agent.evaluate(eval_env, episodes, seed=EVAL_SEED)
-        row = {
-            "step": agent.num_timesteps,
-            "wall_s": round(wall + time.time() - started, 1),
-            **{k: round(v, 3) for k, v in result.summary().items()},
-        }
+        row = evaluation_row(agent, eval_env, episodes, lambda: wall + time.time() - started)
         evals.log(row)
         log(row)
 
@@ -159,6 +155,19 @@ def _run_job(
     return record
 
 
+def evaluation_row(
+    agent: Agent, env: gym.Env, episodes: int, wall_s: Callable[[], float]
+) -> dict[str, Any]:
+    """One eval.csv row: `agent` evaluated on the fixed evaluation seeds over `episodes`, with
+    the run's wall clock `wall_s()` read once the evaluation is done."""
+    result = agent.evaluate(env, episodes, seed=EVAL_SEED)
+    return {
+        "step": agent.num_timesteps,
+        "wall_s": round(wall_s(), 1),
+        **{k: round(v, 3) for k, v in result.summary().items()},
+    }
+
+
 def final_episodes(out: str | Path) -> int:
     """How many episodes the last evaluation of job folder `out` ran (0: none logged)."""
     row = last_row(Path(out) / "eval.csv")
@@ -185,12 +194,8 @@ def evaluate_again(
     if int(float(last.get("step", -1))) != steps:
         raise ValueError(f"{out}/eval.csv: its last row is not at the finished step {steps}")
     started = time.time()
-    result = agent.evaluate(eval_env, episodes, seed=EVAL_SEED)
-    row = {
-        "step": steps,
-        "wall_s": float(last["wall_s"]),  # the training run's clock, not this evaluation's
-        **{k: round(v, 3) for k, v in result.summary().items()},
-    }
+    # the row keeps the training run's clock, not this evaluation's
+    row = evaluation_row(agent, eval_env, episodes, lambda: float(last["wall_s"]))
     replaced = replace_last_row(out / "eval.csv", row)
     record["final_evaluation"] = {
         "episodes": episodes,
