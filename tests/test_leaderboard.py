@@ -12,9 +12,10 @@ from pathlib import Path
 
 import pytest
 
+from hwm_agents.common.config import ConfigError
 from hwm_zoo.cli import main
 from hwm_zoo.leaderboard import load_preset, plan_jobs, steps_to_convergence
-from hwm_zoo.leaderboard.config import budget_text
+from hwm_zoo.leaderboard.config import budget_text, load_entry
 
 JOB = Path("tdmpc2") / "stand" / "seed0"  # a job folder of the tiny preset, under its --out
 
@@ -247,6 +248,58 @@ def test_bad_input_is_a_clear_error(tmp_path, capsys, monkeypatch):
     assert not out.exists()
 
 
+def test_an_entry_extends_another(tmp_path, monkeypatch):
+    agents = tmp_path / "agents"
+    agents.mkdir()
+    monkeypatch.setattr("hwm_zoo.leaderboard.config.agents_root", lambda: agents)
+    (agents / "base.yaml").write_text(
+        "agent: tdmpc2\ndefault: {lr: 1.0e-3, horizon: 3}\ndoor: {horizon: 5, discount: 0.9}\n"
+    )
+    (agents / "child.yaml").write_text("extends: base\ndefault: {horizon: 4}\nwalk: {lr: 2.0}\n")
+    (agents / "grandchild.yaml").write_text("extends: child\ndoor: {discount: 0.5}\n")
+    child = load_entry("child")
+    assert child.agent == "tdmpc2" and child.base.name == "base"
+    # the base's settings for the task, then this file's default (over the base's door section)
+    assert child.settings("door") == {"lr": 1.0e-3, "horizon": 4, "discount": 0.9}
+    assert child.settings("walk") == {"lr": 2.0, "horizon": 4}
+    assert load_entry("grandchild").settings("door") == {"lr": 1e-3, "horizon": 4, "discount": 0.5}
+    assert load_entry("base").settings("door") == {"lr": 1.0e-3, "horizon": 5, "discount": 0.9}
+
+    def message(text):
+        (agents / "bad.yaml").write_text(text)
+        with pytest.raises(ConfigError) as err:
+            load_entry("bad")
+        return str(err.value)
+
+    assert "'extends': 'nosuch' is not an entry; valid: bad, base, child, grandchild" in message(
+        "extends: nosuch\n"
+    )
+    (agents / "loop.yaml").write_text("extends: bad\n")
+    assert "a cycle: bad -> loop -> bad" in message("extends: loop\n")
+    assert "'ppo', but it extends 'base', an entry of 'tdmpc2'" in message(
+        "extends: base\nagent: ppo\n"
+    )
+    assert "unknown sections ['extend']" in message("agent: tdmpc2\nextend: base\n")
+
+
+def test_the_shipped_variants_extend_the_entries_they_name():
+    """Each variant YAML adds its keys to the entry it extends and changes nothing else."""
+    changed = {
+        ("metaworld_uniform", "metaworld"): {"planner": "uniform"},
+        ("metaworld_no_gate", "metaworld"): {"alpha": 1.0},
+        ("metaworld_no_guidance", "metaworld"): {"guidance_coef": 0.0},
+        ("metaworld_expert_critic", "metaworld_anchored"): {"critic_target": "reference"},
+        ("metaworld_trust_region", "metaworld_expert_critic"): {"mpc_ref_radius": 0.1},
+        ("metaworld_trust_region_uniform", "metaworld_trust_region"): {"planner": "uniform"},
+        ("metaworld_trust_region_no_gate", "metaworld_trust_region"): {"alpha": 1.0},
+        ("metaworld_trust_region_no_guidance", "metaworld_trust_region"): {"guidance_coef": 0.0},
+    }
+    for (name, base), keys in changed.items():
+        entry, parent = load_entry(name), load_entry(base)
+        assert entry.base.name == base and entry.agent == parent.agent == "metaworld"
+        assert entry.settings("door") == {**parent.settings("door"), **keys}, name
+
+
 def test_an_unreachable_ray_cluster_is_refused_before_anything_is_written(tmp_path, capsys):
     pytest.importorskip("ray")
     out = tmp_path / "ray"
@@ -272,7 +325,7 @@ def test_presets_load_and_expand(tmp_path):
     assert {j.final_eval_episodes for j in jobs} == {quick.value("eval_episodes", "ppo")}
     door_preset = load_preset("door")
     door = plan_jobs(door_preset, tmp_path)
-    assert len(door) == 11 * 3
+    assert len(door) == 14 * 3
     # the table's result over 10 episodes, the curve's points over 3
     assert {(j.eval_episodes, j.final_eval_episodes) for j in door} == {(3, 10)}
     assert "over 3 episodes, the last one over 10;" in budget_text(door_preset)

@@ -2,9 +2,11 @@
 
 A preset (`zoo/configs/presets/<name>.yaml`) names entries, tasks, seeds and budgets. An entry
 (`zoo/configs/agents/<entry>.yaml`) is a registered agent (`agent:`, default: the file's stem)
-with a `default:` section and one section per task of config overrides, so an ablation is one
-more YAML file. A job's settings are, in increasing precedence: the entry's `default`, its
-task's section, the preset's `overrides` for the entry, and `threads` = `threads_per_job`.
+with a `default:` section and one section per task of config overrides; `extends: <entry>`
+starts from another entry's settings, so an ablation is one more YAML file of the keys it
+changes. A job's settings are, in increasing precedence: the base entry's (`extends`), the
+entry's `default`, its task's section, the preset's `overrides` for the entry, and `threads` =
+`threads_per_job`.
 Everything is validated here, in the launching process, before any job runs.
 """
 
@@ -65,34 +67,64 @@ def entry_names() -> list[str]:
 
 @dataclass(frozen=True)
 class Entry:
-    """A leaderboard row: a registered agent and its per-task config overrides."""
+    """A leaderboard row: a registered agent and its per-task config overrides, on top of the
+    entry it extends (if any)."""
 
     name: str
     agent: str
     path: Path
     sections: dict[str, dict[str, Any]]
+    base: Entry | None = None
 
     def settings(self, task: str) -> dict[str, Any]:
-        """The YAML's `default:` section, then the task's."""
-        return for_task(self.sections, task)
+        """The base entry's settings for `task`, then the YAML's `default:` section, then the
+        task's: a key this file sets in `default` wins over the base's task sections too."""
+        inherited = self.base.settings(task) if self.base else {}
+        return {**inherited, **for_task(self.sections, task)}
 
 
 def load_entry(name: str) -> Entry:
-    """Entry `name` from its YAML, its sections checked (their keys are checked per job)."""
+    """Entry `name` from its YAML (and the ones it extends), its sections checked (their keys
+    are checked per job)."""
+    return _load_entry(name, ())
+
+
+def _load_entry(name: str, extending: tuple[str, ...]) -> Entry:
+    """`load_entry`, called from the entries in `extending`, which extend it in turn."""
     from hwm_agents.registry import AGENTS
 
     path = agents_root() / f"{name}.yaml"
     if not path.is_file():
         raise LeaderboardError(f"unknown agent {name!r}; valid: {', '.join(entry_names())}")
     data = load_yaml(path)
-    agent = data.pop("agent", name)
+    base = _base_entry(path, data.pop("extends", None), (*extending, name))
+    agent = data.pop("agent", base.agent if base else name)
     if agent not in AGENTS:
         raise ConfigError(
             f"{path}: key 'agent': {agent!r} is not a registered agent "
             f"({', '.join(sorted(AGENTS))}); register its class in "
             f"hwm_agents/registry.py"
         )
-    return Entry(name, agent, path, task_sections(path, data, TASKS, other_keys=("agent",)))
+    if base and agent != base.agent:
+        raise ConfigError(
+            f"{path}: key 'agent': {agent!r}, but it extends {base.name!r}, an entry of "
+            f"{base.agent!r}: its settings are {base.agent}'s config keys"
+        )
+    sections = task_sections(path, data, TASKS, other_keys=("agent", "extends"))
+    return Entry(name, agent, path, sections, base)
+
+
+def _base_entry(path: Path, base: Any, chain: tuple[str, ...]) -> Entry | None:
+    """The entry that `path`'s `extends:` names, loaded; a chain that comes back is an error."""
+    if base is None:
+        return None
+    if not isinstance(base, str) or base not in entry_names():
+        raise ConfigError(
+            f"{path}: key 'extends': {base!r} is not an entry; valid: {', '.join(entry_names())}"
+        )
+    if base in chain:
+        raise ConfigError(f"{path}: key 'extends': a cycle: {' -> '.join((*chain, base))}")
+    return _load_entry(base, chain)
 
 
 def config_class(agent: str) -> type:

@@ -28,18 +28,9 @@
 #   1.600 / 0.082 / 0.009 / 0.001 for c = 0.001 / 0.01 / 0.03 / 0.1 (tools/gate_prior_probe.py,
 #   output gate_prior_probe.txt in that folder): 0.03 lets the gate reweight the plan's own
 #   experts and costs about 14c per unit of weight moved onto an expert the plan rules out.
-# Everything else as zoo/configs/agents/metaworld.yaml.
-agent: metaworld
+extends: metaworld
 default:
-  model_size: 5M
-  planning: faithful
-  planner_temperature: 0.05  # not the paper's 0.3: see metaworld.yaml
   gate_prior: plan
   mpc_ref_coef: 0.3
   mpc_ref_scale: value
   gate_entropy_coef: 0.03
-stand: {}
-walk: {}
-run: {}
-reach: {}
-door: {}

@@ -11,19 +11,6 @@
 #   entry from step 0 evaluates 3.9 at 5k and 313.9 at 10k (seed 0; 15 of 17 training episodes
 #   fell): MPPI leaves a_ref for candidates whose terminal Q is extrapolation.
 #   metaworld_trust_region adds the trust region that keeps it on the experts.
-# Everything else as zoo/configs/agents/metaworld_anchored.yaml (see there for each key).
-agent: metaworld
+extends: metaworld_anchored
 default:
-  model_size: 5M
-  planning: faithful
-  planner_temperature: 0.05
-  gate_prior: plan
-  mpc_ref_coef: 0.3
-  mpc_ref_scale: value
-  gate_entropy_coef: 0.03
   critic_target: reference
-stand: {}
-walk: {}
-run: {}
-reach: {}
-door: {}

@@ -1,13 +1,4 @@
 # Ablation of the MetaWorld agent (paper §4.3): no expert guidance of the policy prior (λ = 0).
-# Everything else as zoo/configs/agents/metaworld.yaml.
-agent: metaworld
+extends: metaworld
 default:
-  model_size: 5M
-  planning: faithful
-  planner_temperature: 0.05  # not the paper's 0.3: see metaworld.yaml
   guidance_coef: 0.0
-stand: {}
-walk: {}
-run: {}
-reach: {}
-door: {}

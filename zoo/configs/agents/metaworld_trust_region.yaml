@@ -9,20 +9,6 @@
 #   844.4 ± 14.1 (3 of 3) at 10k, no training episode fell; with 0.3 instead: 307.6 (1 of 3).
 #   One seed and one fork: this entry runs it from step 0. Details: docs/metaworld-agent.md,
 #   "The experts' critic does not hold".
-# Everything else as zoo/configs/agents/metaworld_expert_critic.yaml.
-agent: metaworld
+extends: metaworld_expert_critic
 default:
-  model_size: 5M
-  planning: faithful
-  planner_temperature: 0.05
-  gate_prior: plan
-  mpc_ref_coef: 0.3
-  mpc_ref_scale: value
-  gate_entropy_coef: 0.03
-  critic_target: reference
   mpc_ref_radius: 0.1
-stand: {}
-walk: {}
-run: {}
-reach: {}
-door: {}

@@ -5,16 +5,22 @@
 # per step and need many more), and three variants of ours, each adding one thing to the one
 # before: metaworld_anchored (the gate starts at the plan's weights and MPPI pays for straying
 # from a_ref), metaworld_expert_critic (a critic of the experts) and metaworld_trust_region
-# (MPPI within 0.1 of a_ref); see their YAMLs. 33 jobs; measured on one core, a
-# MetaWorld-family job takes ~6.8 h (its evaluations run 1000-step MPPI episodes), TD-MPC2
-# 5.3 h, DreamerV3-lite ~8.3 h: about 190 core-hours, days on 2 cores, hours on a cluster
-# (`--backend ray`). The bar to aim at: MetaWorld clears the door's 600 where TD-MPC2 does not.
+# (MPPI within 0.1 of a_ref); see their YAMLs. The paper's three ablations run twice: on the
+# paper's agent (metaworld_uniform, _no_gate, _no_guidance) and on metaworld_trust_region, the
+# variant that holds the door (metaworld_trust_region_uniform, _no_gate, _no_guidance), since
+# ablations of an agent that does not open the door cannot show what each part adds; those run
+# first. 42 jobs; measured on one core, a MetaWorld-family job takes ~6.8 h (its evaluations run
+# 1000-step MPPI episodes), TD-MPC2 5.3 h, DreamerV3-lite ~8.3 h: about 250 core-hours, days on
+# 2 cores, hours on a cluster (`--backend ray`). The bar to aim at: MetaWorld clears the door's
+# 600 where TD-MPC2 does not.
 description: >-
   50k env steps per model-based run (HumanoidBench trains 2M): the question is whether the
   experts' guidance opens the door early, where flat TD-MPC2 cannot yet.
 # the headline pair first: a sweep stopped early has compared them
 agents: [metaworld, tdmpc2, metaworld_anchored, metaworld_expert_critic, metaworld_trust_region,
-         metaworld_uniform, metaworld_no_gate, metaworld_no_guidance, dreamerv3, sac, ppo]
+         metaworld_trust_region_uniform, metaworld_trust_region_no_gate,
+         metaworld_trust_region_no_guidance, metaworld_uniform, metaworld_no_gate,
+         metaworld_no_guidance, dreamerv3, sac, ppo]
 ours: metaworld
 tasks: [door]
 seeds: [0, 1, 2]
@@ -36,6 +42,9 @@ overrides:
   metaworld_anchored: {model_size: 1M, planning: cpu}
   metaworld_expert_critic: {model_size: 1M, planning: cpu}
   metaworld_trust_region: {model_size: 1M, planning: cpu}
+  metaworld_trust_region_uniform: {model_size: 1M, planning: cpu}
+  metaworld_trust_region_no_gate: {model_size: 1M, planning: cpu}
+  metaworld_trust_region_no_guidance: {model_size: 1M, planning: cpu}
   metaworld_uniform: {model_size: 1M, planning: cpu}
   metaworld_no_gate: {model_size: 1M, planning: cpu}
   metaworld_no_guidance: {model_size: 1M, planning: cpu}
