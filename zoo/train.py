@@ -79,7 +79,7 @@ def _run_job(
     if result_path.is_file():
         record = json.loads(result_path.read_text())
         if record.get("finished") and record.get("steps") == steps:
-            if final_eval_episodes and final_episodes(out) < final_eval_episodes:
+            if not evaluated_enough(out, final_eval_episodes):
                 return evaluate_again(agent_name, env_id, out, record, final_eval_episodes, log)
             log(f"{out}: finished already, skipped")
             return record
@@ -174,8 +174,18 @@ def final_episodes(out: str | Path) -> int:
     return int(float(row.get("episodes") or 0)) if row else 0
 
 
+def evaluated_enough(out: str | Path, final_eval_episodes: int | None) -> bool:
+    """Whether a finished job's last evaluation ran the final episodes asked for (None: any)."""
+    return not final_eval_episodes or final_episodes(out) >= final_eval_episodes
+
+
 def evaluate_again(
-    agent_name: str, env_id: str, out: Path, record: dict[str, Any], episodes: int, log: Any
+    agent_name: str,
+    env_id: str,
+    out: Path,
+    record: dict[str, Any],
+    episodes: int,
+    log: Callable[[Any], None],
 ) -> dict[str, Any]:
     """A finished job's last evaluation, run again from its final checkpoint over `episodes`
     (a preset that asks for more final episodes than the run used): the row it replaces, and
@@ -186,16 +196,19 @@ def evaluate_again(
             f"{out}: its last evaluation ran {final_episodes(out)} episodes, fewer than the "
             f"{episodes} asked for, and its checkpoint is gone, so it cannot be evaluated again"
         )
-    env, eval_env = gym.make(env_id), gym.make(env_id)
-    agent = agent_class(agent_name).load(ckpt, env)
-    if agent.num_timesteps != steps:
-        raise ValueError(f"{ckpt}: at step {agent.num_timesteps}, not the finished {steps}")
     last = last_row(out / "eval.csv") or {}
     if int(float(last.get("step", -1))) != steps:
         raise ValueError(f"{out}/eval.csv: its last row is not at the finished step {steps}")
-    started = time.time()
-    # the row keeps the training run's clock, not this evaluation's
-    row = evaluation_row(agent, eval_env, episodes, lambda: float(last["wall_s"]))
+    env = gym.make(env_id)  # nothing trains here: the agent is evaluated on the env it loads on
+    try:
+        agent = agent_class(agent_name).load(ckpt, env)
+        if agent.num_timesteps != steps:
+            raise ValueError(f"{ckpt}: at step {agent.num_timesteps}, not the finished {steps}")
+        started = time.time()
+        # the row keeps the training run's clock, not this evaluation's
+        row = evaluation_row(agent, env, episodes, lambda: float(last["wall_s"]))
+    finally:
+        env.close()
     replaced = replace_last_row(out / "eval.csv", row)
     record["final_evaluation"] = {
         "episodes": episodes,

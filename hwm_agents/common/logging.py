@@ -26,14 +26,16 @@ class CSVLogger:
             self.fields = list(row)
             with open(self.path, "w", newline="") as f:
                 csv.writer(f).writerow(self.fields)
-        unknown = set(row) - set(self.fields)
-        if unknown:
-            raise ValueError(f"{self.path}: columns {sorted(unknown)} are not in its header")
         with open(self.path, "a", newline="") as f:
-            csv.DictWriter(f, self.fields).writerow(_formatted(row))
+            csv.DictWriter(f, self.fields).writerow(_formatted(self.path, self.fields, row))
 
 
-def _formatted(row: Mapping[str, Any]) -> dict[str, Any]:
+def _formatted(path: Path, fields: list[str], row: Mapping[str, Any]) -> dict[str, Any]:
+    """`row` as CSV log `path` (header `fields`) writes it; a column outside the header is an
+    error rather than a silently misaligned file."""
+    unknown = set(row) - set(fields)
+    if unknown:
+        raise ValueError(f"{path}: columns {sorted(unknown)} are not in its header")
     return {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()}
 
 
@@ -86,13 +88,10 @@ def replace_last_row(path: str | Path, row: Mapping[str, Any]) -> dict[str, str]
         rows, fields = list(reader), list(reader.fieldnames or [])
     if not rows:
         raise ValueError(f"{path} has no row to replace")
-    unknown = set(row) - set(fields)
-    if unknown:
-        raise ValueError(f"{path}: columns {sorted(unknown)} are not in its header")
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fields)
     writer.writeheader()
-    writer.writerows([*rows[:-1], _formatted(row)])
+    writer.writerows([*rows[:-1], _formatted(path, fields, row)])
     atomic_write_text(path, buffer.getvalue())
     return rows[-1]
 

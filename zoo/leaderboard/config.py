@@ -332,12 +332,12 @@ class Job:
     def done(self) -> bool:
         """Finished at this budget, its last evaluation over the episodes asked for (and
         recorded, when a video is asked for)."""
-        from hwm_zoo.train import final_episodes
+        from hwm_zoo.train import evaluated_enough
 
         record = self.record()
         finished = bool(record and record.get("finished") and record.get("steps") == self.steps)
-        if finished and self.final_eval_episodes:  # else run_job evaluates it again
-            finished = final_episodes(self.folder) >= self.final_eval_episodes
+        # a finished job short of its final episodes is not done: run_job evaluates it again
+        finished = finished and evaluated_enough(self.folder, self.final_eval_episodes)
         return finished and (not self.video or (self.folder / "eval.mp4").is_file())
 
 
