@@ -6,8 +6,9 @@
 description: >-
   50k steps for the model-based agents (HumanoidBench trains 2M): early learning, not
   convergence. One seed: no ± over seeds.
-# metaworld_anchored: the variant of ours that holds the door (zoo/configs/agents/metaworld_anchored.yaml)
-agents: [tdmpc2, dreamerv3, sac, ppo, metaworld, metaworld_anchored]
+# metaworld_trust_region: the variant of ours that holds the door (zoo/configs/agents/
+# metaworld_trust_region.yaml; the door preset's table); no cpu run of it or of metaworld yet
+agents: [tdmpc2, dreamerv3, sac, ppo, metaworld, metaworld_trust_region]
 ours: metaworld
 tasks: [stand, walk]
 seeds: [0]
@@ -22,5 +23,5 @@ reference_plan: true
 overrides:
   tdmpc2: {model_size: 1M, planning: cpu}
   metaworld: {model_size: 1M, planning: cpu}
-  metaworld_anchored: {model_size: 1M, planning: cpu}
+  metaworld_trust_region: {model_size: 1M, planning: cpu}
   dreamerv3: {preset: small}
