@@ -321,7 +321,8 @@ def test_presets_load_and_expand(tmp_path):
     assert len(paper) == 8 * 4 * 3 and {j.steps for j in paper} == {2_000_000}
     cpu = plan_jobs(load_preset("cpu"), tmp_path)
     assert len(cpu) == 6 * 2
-    assert [j.overrides["planning"] for j in cpu if j.entry == "metaworld_trust_region"] == ["cpu"] * 2
+    trust_region = [j for j in cpu if j.entry == "metaworld_trust_region"]
+    assert [j.overrides["planning"] for j in trust_region] == ["cpu"] * 2
     assert {j.final_eval_episodes for j in jobs} == {quick.value("eval_episodes", "ppo")}
     door_preset = load_preset("door")
     door = plan_jobs(door_preset, tmp_path)

@@ -203,10 +203,14 @@ def test_episode_phases_finds_where_each_episode_fell(tmp_path, capsys, load_too
     report = capsys.readouterr().out
     assert "2 episode(s): 1 fell, 1 ran to the limit." in report
     assert "Falls by the plan step they happened in: 1:press: 1." in report
+    assert "Falls per 5k env steps: 0–5k: 1 of 2." in report
+    assert tool.falls_by_window([first, second], 1000) == [(0, 1, 1), (1000, 0, 1)]
     tool.main([str(tmp_path), "--from-step", "30"])
     assert "1 episode(s): 0 fell" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         tool.main([str(tmp_path / "missing")])
+    with pytest.raises(SystemExit):
+        tool.main([str(tmp_path), "--window", "0"])
 
 
 TINY_SETTINGS = {  # a TD-MPC2 job on Pendulum in seconds

@@ -5,10 +5,13 @@ fail fall at a hand-over between two of them. This reads a job folder's `train.c
 episode) and `steps.csv` (the plan step and the weights every `step_log_every` steps) and prints,
 per episode, the plan steps it went through (each named by its largest plan weight, with the
 episode step at which it was first logged), whether it fell (terminated before the time limit)
-and at which step of the plan; then the falls counted by plan step. Nothing is run: it reads CSVs.
+and at which step of the plan; then the falls counted by plan step and per window of env steps.
+Nothing is run: it reads CSVs.
 
     python tools/episode_phases.py zoo/results/reference/door/metaworld_anchored/door/seed0 \
         --from-step 5000
+    python tools/episode_phases.py zoo/results/reference/door/metaworld_trust_region/door/seed0 \
+        --from-step 5000 --window 5000
 """
 
 from __future__ import annotations
@@ -94,8 +97,25 @@ def read_episodes(folder: Path, max_episode_steps: int | None = None) -> list[Ep
     return episodes
 
 
-def format_report(episodes: list[Episode]) -> str:
-    """A markdown table of the episodes, then the falls and the survivors by final plan step."""
+def falls_by_window(episodes: list[Episode], window: int) -> list[tuple[int, int, int]]:
+    """(window start, falls, episodes) per `window` env steps, by the step each episode ended
+    at (an episode ending exactly at 5000 belongs to 0–5k): whether falls grow as training goes."""
+    counts: dict[int, list[int]] = {}
+    for e in episodes:
+        start = (e.end_step - 1) // window * window
+        count = counts.setdefault(start, [0, 0])
+        count[0] += e.fell
+        count[1] += 1
+    return [(start, falls, n) for start, (falls, n) in sorted(counts.items())]
+
+
+def _steps(n: int) -> str:
+    return f"{n // 1000}k" if n and n % 1000 == 0 else str(n)
+
+
+def format_report(episodes: list[Episode], window: int = 5000) -> str:
+    """A markdown table of the episodes, then the falls and the survivors by final plan step,
+    then the falls per `window` env steps."""
     lines = [
         "| episode | ended at step | return | length | fell | plan steps (expert @ episode step) |",
         "|---|---|---|---|---|---|",
@@ -118,6 +138,12 @@ def format_report(episodes: list[Episode]) -> str:
         where = ", ".join(f"{phase}: {n}" for phase, n in sorted(last.items()))
         mean = sum(e.ret for e in kept) / len(kept)
         lines.append(f"Time-limit episodes by final plan step: {where} (mean return {mean:.1f}).")
+    if episodes:
+        where = ", ".join(
+            f"{_steps(start)}–{_steps(start + window)}: {falls} of {n}"
+            for start, falls, n in falls_by_window(episodes, window)
+        )
+        lines.append(f"Falls per {_steps(window)} env steps: {where}.")
     return "\n".join(lines)
 
 
@@ -128,14 +154,19 @@ def main(argv: list[str] | None = None) -> None:
         "--from-step", type=int, default=0, help="only episodes that end after this env step"
     )
     parser.add_argument("--max-episode-steps", type=int, help="default: the env's time limit")
+    parser.add_argument(
+        "--window", type=int, default=5000, help="env steps per window of the falls' count"
+    )
     args = parser.parse_args(argv)
     if args.from_step < 0 or (args.max_episode_steps is not None and args.max_episode_steps < 1):
         parser.error("--from-step must be >= 0 and --max-episode-steps >= 1")
+    if args.window < 1:
+        parser.error("--window must be >= 1")
     try:
         episodes = read_episodes(args.folder, args.max_episode_steps)
     except (FileNotFoundError, KeyError, ValueError) as error:
         parser.error(str(error))
-    print(format_report([e for e in episodes if e.end_step > args.from_step]))
+    print(format_report([e for e in episodes if e.end_step > args.from_step], args.window))
 
 
 if __name__ == "__main__":
