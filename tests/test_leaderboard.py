@@ -14,7 +14,13 @@ import pytest
 
 from hwm_agents.common.config import ConfigError
 from hwm_zoo.cli import main
-from hwm_zoo.leaderboard import load_preset, plan_jobs, steps_to_convergence
+from hwm_zoo.leaderboard import (
+    load_preset,
+    plan_jobs,
+    steps_to_convergence,
+    table_preset,
+    with_choices,
+)
 from hwm_zoo.leaderboard.config import budget_text, load_entry
 
 JOB = Path("tdmpc2") / "stand" / "seed0"  # a job folder of the tiny preset, under its --out
@@ -149,7 +155,13 @@ def test_a_killed_job_resumes_from_its_checkpoint(tmp_path, capsys):
     killed = json.loads(record.read_text())
     assert not killed["finished"] and killed["num_timesteps"] < 300
     assert _leaderboard(out, "--agents", "tdmpc2") == 0
-    assert f"resumed at step {killed['num_timesteps']}" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert f"resumed at step {killed['num_timesteps']}" in printed
+    # the sweep ran tdmpc2 alone; its table is still the preset's, ppo's column "not run"
+    table = json.loads((out / "leaderboard.json").read_text())
+    assert table["agents"] == ["ppo", "tdmpc2"]
+    assert table["tasks"]["stand"]["cells"]["ppo"]["status"] == "not run"
+    assert table["tasks"]["stand"]["cells"]["tdmpc2"]["status"] == "finished"
     steps = [int(r["step"]) for r in _eval_rows(out / JOB)]
     assert steps == [0, 150, 300]
     assert json.loads(record.read_text())["finished"]
@@ -306,6 +318,16 @@ def test_an_unreachable_ray_cluster_is_refused_before_anything_is_written(tmp_pa
     assert _leaderboard(out, "--backend", "ray", "--address", "127.0.0.1:1") == 2
     assert "cannot reach the Ray cluster at '127.0.0.1:1'" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_narrowed_sweep_tabulates_the_whole_preset():
+    cpu = load_preset("cpu")
+    narrowed = with_choices(cpu, agents=["ppo"], tasks=["walk"], seeds=[0], steps=1000)
+    shown = table_preset(cpu, narrowed)
+    assert (shown.agents, shown.tasks, shown.seeds) == (cpu.agents, cpu.tasks, cpu.seeds)
+    assert shown.value("steps", "tdmpc2") == 1000  # another budget is another table
+    added = table_preset(cpu, with_choices(cpu, agents=["metaworld_uniform"], seeds=[0, 1]))
+    assert added.agents == (*cpu.agents, "metaworld_uniform") and added.seeds == (0, 1)
 
 
 def test_presets_load_and_expand(tmp_path):

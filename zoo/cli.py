@@ -411,7 +411,13 @@ def _leaderboard(args: argparse.Namespace) -> int:
     import signal
 
     from hwm_agents.common.config import ConfigError
-    from hwm_zoo.leaderboard import LeaderboardError, load_preset, run_leaderboard, with_choices
+    from hwm_zoo.leaderboard import (
+        LeaderboardError,
+        load_preset,
+        run_leaderboard,
+        table_preset,
+        with_choices,
+    )
 
     # SIGTERM (a cluster scheduler, `kill`) stops the sweep like Ctrl-C: workers stopped, every
     # job left at its last checkpoint.
@@ -419,8 +425,9 @@ def _leaderboard(args: argparse.Namespace) -> int:
     try:
         if args.steps is not None and args.steps < 1:
             raise LeaderboardError(f"--steps must be >= 1, got {args.steps}")
+        full = load_preset(args.preset)
         preset = with_choices(
-            load_preset(args.preset),
+            full,
             agents=_names(args.agents),
             tasks=_names(args.tasks),
             seeds=args.seeds,
@@ -436,6 +443,7 @@ def _leaderboard(args: argparse.Namespace) -> int:
             run=not args.table_only,
             progress=not args.no_progress and sys.stderr.isatty(),
             log=lambda line: print(line, flush=True),
+            table=table_preset(full, preset),  # --agents/--tasks/--seeds narrow the run only
         )
     except (ConfigError, LeaderboardError, FileNotFoundError) as err:
         print(f"hwm-zoo leaderboard: error: {err}", file=sys.stderr)

@@ -31,6 +31,7 @@ from hwm_zoo.leaderboard.config import (
     load_preset,
     plan_jobs,
     preset_names,
+    table_preset,
     with_choices,
 )
 from hwm_zoo.leaderboard.table import build_table, steps_to_convergence, write_table
@@ -47,6 +48,7 @@ __all__ = [
     "preset_names",
     "run_leaderboard",
     "steps_to_convergence",
+    "table_preset",
     "with_choices",
 ]
 
@@ -130,14 +132,18 @@ def run_leaderboard(
     run: bool = True,
     progress: bool = True,
     log: Callable[[str], Any] = print,
+    table: Preset | None = None,
 ) -> dict[str, Any]:
     """Run the preset's unfinished jobs on `backend`, then write the table and the plots.
 
     `out` defaults to `results/<preset>`; `workers` (local backend) to the CPU count divided by
     the preset's threads per job; `run=False` trains nothing and rebuilds the table (the plan
-    alone is still measured where it is missing or stale: evaluation episodes only). Returns the
-    table data, its markdown, the jobs' outcomes and the folder. Nothing is written before every
-    name and config has been checked and the backend is reachable.
+    alone is still measured where it is missing or stale: evaluation episodes only). `table`
+    (default: `preset`) is the preset whose jobs the table shows (`table_preset`): the command
+    line narrows which jobs run, not the table, so a sweep of one agent or seed into a preset's
+    folder does not replace that folder's whole table by a one-column one. Returns the table
+    data, its markdown, the jobs' outcomes and the folder. Nothing is written before every name
+    and config has been checked and the backend is reachable.
     """
     from hwm_agents.common.provenance import hardware
     from hwm_zoo.leaderboard.plots import plot_curves
@@ -176,8 +182,9 @@ def run_leaderboard(
             display.close()
             if started:
                 ray.shutdown()
-    plans = evaluate_plan_references(preset, out, log=log)
-    table = build_table(preset, jobs, plans)
-    markdown = write_table(table, out)
-    plot_curves(table, out)
-    return {"table": table, "markdown": markdown, "outcomes": outcomes, "out": out}
+    shown = table or preset
+    plans = evaluate_plan_references(shown, out, log=log)
+    data = build_table(shown, jobs if table is None else plan_jobs(shown, out), plans)
+    markdown = write_table(data, out)
+    plot_curves(data, out)
+    return {"table": data, "markdown": markdown, "outcomes": outcomes, "out": out}

@@ -284,6 +284,23 @@ def load_preset(name: str) -> Preset:
         raise ConfigError(err if str(path) in str(err) else f"{path}: {err}") from None
 
 
+def table_preset(preset: Preset, chosen: Preset) -> Preset:
+    """The preset whose jobs a sweep of `chosen` (`preset` with the command line's choices)
+    tabulates: `preset`'s agents, tasks and seeds and any `chosen` adds, at `chosen`'s budgets.
+    A sweep narrowed to one agent or seed thus keeps the rest of its folder's table, and an
+    agent added on the command line joins it."""
+
+    def union(mine: tuple[Any, ...], added: tuple[Any, ...]) -> tuple[Any, ...]:
+        return (*mine, *(x for x in added if x not in mine))
+
+    return dataclasses.replace(
+        chosen,
+        agents=union(preset.agents, chosen.agents),
+        tasks=union(preset.tasks, chosen.tasks),
+        seeds=union(preset.seeds, chosen.seeds),
+    )
+
+
 def with_choices(preset: Preset, **choices: Any) -> Preset:
     """`preset` with the command line's choices (None: keep the preset's), validated again."""
     changes = {
