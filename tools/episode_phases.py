@@ -26,6 +26,7 @@ from pathlib import Path
 import gymnasium as gym
 
 import hwm_envs  # noqa: F401  (registers the env ids a job's result.json names)
+from hwm_zoo.leaderboard.config import steps_text
 
 
 @dataclass(frozen=True)
@@ -109,10 +110,6 @@ def falls_by_window(episodes: list[Episode], window: int) -> list[tuple[int, int
     return [(start, falls, n) for start, (falls, n) in sorted(counts.items())]
 
 
-def _steps(n: int) -> str:
-    return f"{n // 1000}k" if n and n % 1000 == 0 else str(n)
-
-
 def format_report(episodes: list[Episode], window: int = 5000) -> str:
     """A markdown table of the episodes, then the falls and the survivors by final plan step,
     then the falls per `window` env steps."""
@@ -140,10 +137,10 @@ def format_report(episodes: list[Episode], window: int = 5000) -> str:
         lines.append(f"Time-limit episodes by final plan step: {where} (mean return {mean:.1f}).")
     if episodes:
         where = ", ".join(
-            f"{_steps(start)}–{_steps(start + window)}: {falls} of {n}"
+            f"{steps_text(start)}–{steps_text(start + window)}: {falls} of {n}"
             for start, falls, n in falls_by_window(episodes, window)
         )
-        lines.append(f"Falls per {_steps(window)} env steps: {where}.")
+        lines.append(f"Falls per {steps_text(window)} env steps: {where}.")
     return "\n".join(lines)
 
 

@@ -423,7 +423,7 @@ def plan_jobs(preset: Preset, out: str | Path) -> list[Job]:
     return jobs
 
 
-def _steps(n: float) -> str:
+def steps_text(n: float) -> str:
     """Steps as the table prints them: 300, 2.5k, 12k, 1.9M, 2M."""
     if n >= 1e6:
         return f"{n / 1e6:.1f}".removesuffix(".0") + "M"
@@ -438,8 +438,8 @@ def _per_entry_text(preset: Preset, key: str) -> str:
     for entry in preset.agents:
         groups.setdefault(preset.value(key, entry), []).append(entry)
     if len(groups) == 1:
-        return _steps(next(iter(groups)))
-    return ", ".join(f"{_steps(v)} ({', '.join(names)})" for v, names in groups.items())
+        return steps_text(next(iter(groups)))
+    return ", ".join(f"{steps_text(v)} ({', '.join(names)})" for v, names in groups.items())
 
 
 def budget_text(preset: Preset) -> str:

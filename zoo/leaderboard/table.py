@@ -20,7 +20,7 @@ import numpy as np
 
 from hwm_agents.common.checkpoint import atomic_write_text
 from hwm_agents.common.provenance import provenance
-from hwm_zoo.leaderboard.config import BAR_OF, ENV_ID_OF, Job, Preset, _steps, budget_text
+from hwm_zoo.leaderboard.config import BAR_OF, ENV_ID_OF, Job, Preset, budget_text, steps_text
 from hwm_zoo.leaderboard.reference import expert_reference
 
 SMOOTHING = 3  # evaluations in the trailing moving average of the convergence rule
@@ -213,7 +213,7 @@ def _return_cell(cell: dict[str, Any]) -> str:
     if cell["return_std"] is not None:
         text += f" ± {cell['return_std']:.1f}"
     if not cell["counted"]:
-        text += f" ({cell['status']}, {_steps(cell['progress'])}/{_steps(cell['budget'])})"
+        text += f" ({cell['status']}, {steps_text(cell['progress'])}/{steps_text(cell['budget'])})"
     elif cell["seeds_finished"] < cell["seeds"]:
         text += f" ({cell['seeds_finished']}/{cell['seeds']} seeds)"
     return text
@@ -224,7 +224,7 @@ def _conv_cell(cell: dict[str, Any]) -> str:
         return "—" if "return_mean" in cell else ""
     used = cell["seeds_finished"] or cell["seeds"]
     partial = f" ({cell['conv_seeds']}/{used})" if cell["conv_seeds"] < used else ""
-    return _steps(cell["conv_steps"]) + partial
+    return steps_text(cell["conv_steps"]) + partial
 
 
 def _pct(value: float | None) -> str:
@@ -247,7 +247,7 @@ def format_markdown(table: dict[str, Any]) -> str:
     header = [f"**{e}** (ours)" if e == ours else e for e in entries]
     if experts:
         budgets = " / ".join(
-            sorted({_steps(x["training_steps"]) for x in experts if x["training_steps"]})
+            sorted({steps_text(x["training_steps"]) for x in experts if x["training_steps"]})
         )
         header.append(
             f"expert (pretrained, PPO {budgets} steps)" if budgets else "expert (pretrained, PPO)"
@@ -278,7 +278,7 @@ def format_markdown(table: dict[str, Any]) -> str:
     add(
         "budget",
         f"env steps per run × {seeds} seed{'s' * (seeds > 1)}",
-        [_steps(first[e]["budget"]) for e in entries],
+        [steps_text(first[e]["budget"]) for e in entries],
     )
     for task, row in table["tasks"].items():
         cells, imp = row["cells"], row.get("improvement", {})
@@ -319,7 +319,7 @@ def format_markdown(table: dict[str, Any]) -> str:
             "",
             "steps to convergence ↓",
             [
-                _steps(average[e]["conv_steps"])
+                steps_text(average[e]["conv_steps"])
                 if average.get(e, {}).get("conv_steps") is not None
                 else ""
                 for e in entries
