@@ -21,7 +21,7 @@ from hwm_zoo.leaderboard import (
     table_preset,
     with_choices,
 )
-from hwm_zoo.leaderboard.config import budget_text, load_entry
+from hwm_zoo.leaderboard.config import budget_text, load_entry, steps_text
 
 JOB = Path("tdmpc2") / "stand" / "seed0"  # a job folder of the tiny preset, under its --out
 
@@ -41,6 +41,13 @@ def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("leaderboard") / "tiny"
     assert _leaderboard(out, "--workers", "2") == 0
     return out
+
+
+def test_steps_text_keeps_the_half_steps_of_checkpoints():
+    # A run stopped at a 2.5k checkpoint is 12.5k, not 12k (Python rounds 12.5 to even).
+    cases = {300: "300", 2500: "2.5k", 10000: "10k", 12500: "12.5k", 17500: "17.5k"}
+    cases |= {41666.7: "41.7k", 250000: "250k", 1007616: "1M", 1.9e6: "1.9M", 2e6: "2M"}
+    assert {n: steps_text(n) for n in cases} == cases
 
 
 def test_steps_to_convergence_on_constructed_curves():

@@ -424,11 +424,12 @@ def plan_jobs(preset: Preset, out: str | Path) -> list[Job]:
 
 
 def steps_text(n: float) -> str:
-    """Steps as the table prints them: 300, 2.5k, 12k, 1.9M, 2M."""
+    """Steps as the table prints them: 300, 2.5k, 12.5k, 250k, 1.9M, 2M (a decimal below 100k,
+    where checkpoints every 2.5k land on halves: 12.5k must not print as 12k)."""
     if n >= 1e6:
         return f"{n / 1e6:.1f}".removesuffix(".0") + "M"
     if n >= 1e3:
-        return (f"{n / 1e3:.1f}".removesuffix(".0") if n < 1e4 else f"{n / 1e3:.0f}") + "k"
+        return (f"{n / 1e3:.1f}".removesuffix(".0") if n < 1e5 else f"{n / 1e3:.0f}") + "k"
     return f"{n:.0f}"
 
 
