@@ -8,6 +8,10 @@ leaderboard's evaluation seeds, and prints a markdown table; `--json` keeps the 
 
     python tools/plan_alone.py --tasks stand walk door --temperatures 0.3 0.05 \
         --fusions linear precision --episodes 10 --json zoo/results/plan_alone.json
+
+`--seed` moves the episodes off the leaderboard's evaluation seeds (the default), on which τ 0.05
+was chosen: `--tasks door --temperatures 0.05 --fusions linear --episodes 30 --seed 7000000`
+measures the door's plan on seeds nothing was tuned on.
 """
 
 from __future__ import annotations
@@ -37,10 +41,16 @@ def main() -> None:
         "--fusions", nargs="+", default=["linear", "precision"], choices=["linear", "precision"]
     )
     parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=EVAL_SEED,
+        help=f"first episode's seed (default: the leaderboard's evaluation seed, {EVAL_SEED})",
+    )
     parser.add_argument("--json", type=Path, help="also write the rows (with provenance) here")
     args = parser.parse_args()
-    if args.episodes < 1 or any(t <= 0 for t in args.temperatures):
-        parser.error("--episodes must be >= 1 and every temperature > 0")
+    if args.episodes < 1 or any(t <= 0 for t in args.temperatures) or args.seed < 0:
+        parser.error("--episodes must be >= 1, every temperature > 0 and --seed >= 0")
     rows = []
     for task in args.tasks:
         for tau in args.temperatures:
@@ -48,7 +58,7 @@ def main() -> None:
                 started = time.time()
                 config = MetaWorldConfig(planner_temperature=tau, fusion=fusion)
                 policy = PlanPolicy(gym.make(ENV_OF[task]), config)
-                result = policy.evaluate(args.episodes, seed=EVAL_SEED).summary()
+                result = policy.evaluate(args.episodes, seed=args.seed).summary()
                 rows.append(
                     {
                         "task": task,
@@ -65,7 +75,7 @@ def main() -> None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(
             json.dumps(
-                {"seed": EVAL_SEED, "episodes": args.episodes, "rows": rows, **provenance()},
+                {"seed": args.seed, "episodes": args.episodes, "rows": rows, **provenance()},
                 indent=1,
             )
             + "\n"
