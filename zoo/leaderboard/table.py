@@ -25,6 +25,7 @@ from hwm_zoo.leaderboard.reference import expert_reference
 
 SMOOTHING = 3  # evaluations in the trailing moving average of the convergence rule
 TOLERANCE = 0.05  # of the task's success bar: 40 return on stand, 30 on door
+RELATIVE_TOLERANCE = 0.1  # of the plateau's own level, where that is tighter than TOLERANCE
 
 
 def steps_to_convergence(steps: list[int], returns: list[float], bar: float) -> int | None:
@@ -34,11 +35,13 @@ def steps_to_convergence(steps: list[int], returns: list[float], bar: float) -> 
        success bar through the last evaluation: a run that reached the bar and fell back (the
        MetaWorld variants start above the door's bar from their experts) has not converged there.
     2. Otherwise the first step from which the trailing 3-evaluation moving average of the
-       return stays within 5% of the bar (40 on stand) of its final value, provided that
-       plateau spans at least two evaluations and lies more than that above the first
-       evaluation: the last point alone is not a plateau, and a curve that never rose has not
-       converged, it has not started. (The tolerance is in the task's units, not relative to
-       the final value, so that noise around a return near zero is not a plateau.)
+       return stays within 5% of the bar (40 on stand) and within 10% of its final value,
+       provided that plateau spans at least two evaluations and its final value lies more
+       than 5% of the bar above the first evaluation: the last point alone is not a plateau,
+       and a curve that never rose has not converged, it has not started. (The rise is
+       measured in the task's units, so that noise around a return near zero is not a
+       plateau; the 10% keeps a low curve that is still doubling, 25 → 51 on the door's bar
+       of 600, from counting as flat.)
     3. Otherwise None (printed "—").
     """
     if len(steps) != len(returns):
@@ -53,9 +56,10 @@ def steps_to_convergence(steps: list[int], returns: list[float], bar: float) -> 
     smooth = [
         float(np.mean(returns[max(0, i - SMOOTHING + 1) : i + 1])) for i in range(len(returns))
     ]
-    final, tolerance = smooth[-1], TOLERANCE * abs(bar)
-    if final - returns[0] <= tolerance:
+    final, rise = smooth[-1], TOLERANCE * abs(bar)
+    if final - returns[0] <= rise:
         return None
+    tolerance = min(rise, RELATIVE_TOLERANCE * abs(final))
     start = len(smooth) - 1
     while start > 0 and abs(smooth[start - 1] - final) <= tolerance:
         start -= 1
@@ -334,8 +338,9 @@ seeds, over the last evaluation's episodes given above), then mean ± std over s
 one seed). Success: the share of those episodes whose return reached the task's bar.
 Steps to convergence: the first evaluation from which the
 mean return stays at or above the bar, else the first step from which the 3-evaluation moving
-average stays within 5% of the bar of its final value (at least two evaluations in that plateau,
-which must lie more than that above the first evaluation), else "—"; averaged over the seeds that
+average stays within 5% of the bar and 10% of its final value (at least two evaluations in that
+plateau, whose final value must lie more than 5% of the bar above the first evaluation), else "—";
+averaged over the seeds that
 converged ("(k/n)": only k of n did). Only finished runs count; "(partial, 20k/50k)" marks a
 cell computed from unfinished runs, which the improvement and the average leave out.
 """
