@@ -67,7 +67,9 @@ def test_steps_to_convergence_on_constructed_curves():
     # SAC's door seed 0, whose moving average goes 10.6 / 25.3 / 25.1 / 51.5 to 200k
     sac = [3.0, 2.3, 12.6, 12.6, 4.1, 10.1, 9.9, 11.8, 54.3, 9.1, 91.0]
     assert steps_to_convergence([20_000 * k for k in range(11)], sac, bar=600) is None
-    assert steps_to_convergence(steps, [3, 5, 40, 50, 52, 51, 50], bar=600) == 4000  # 47.3, 51
+    # a low curve that has flattened converges: its moving average, 47.3 at 4000, is within
+    # 10% of its final 51
+    assert steps_to_convergence(steps, [3, 5, 40, 50, 52, 51, 50], bar=600) == 4000
     # still rising: only the last point is near the end, which is not a plateau
     assert steps_to_convergence(steps, [5, 50, 100, 150, 200, 250, 300], bar=800) is None
     # a curve that never rose has not converged, nor has noise near zero (a quick-preset run)
