@@ -336,13 +336,12 @@ NOTES = """
 Return: the mean evaluation return of the run's last evaluation (deterministic actions, fixed
 seeds, over the last evaluation's episodes given above), then mean ± std over seeds (no ± with
 one seed). Success: the share of those episodes whose return reached the task's bar.
-Steps to convergence: the first evaluation from which the
-mean return stays at or above the bar, else the first step from which the 3-evaluation moving
-average stays within 5% of the bar and 10% of its final value (at least two evaluations in that
-plateau, whose final value must lie more than 5% of the bar above the first evaluation), else "—";
-averaged over the seeds that
-converged ("(k/n)": only k of n did). Only finished runs count; "(partial, 20k/50k)" marks a
-cell computed from unfinished runs, which the improvement and the average leave out.
+Steps to convergence: the first evaluation from which the mean return stays at or above the bar,
+else the first step from which the 3-evaluation moving average stays within 5% of the bar and 10%
+of its final value (at least two evaluations in that plateau, whose final value must lie more than
+5% of the bar above the first evaluation), else "—"; averaged over the seeds that converged
+("(k/n)": only k of n did). Only finished runs count; "(partial, 20k/50k)" marks a cell computed
+from unfinished runs, which the improvement and the average leave out.
 """
 
 
