@@ -453,3 +453,60 @@ def test_table_marks_partial_runs_and_computes_the_improvement(tmp_path):
     assert "| **ppo** (ours) |" in markdown and "not run" in markdown  # tdmpc2 on walk
     assert table["average"]["ppo"] == {"return_mean": 450.0, "conv_steps": 4000.0}
     assert "tdmpc2" not in table["average"]
+
+
+def _train_log(job, rows):
+    """A train.csv of (step, updates) episodes; agents without an updates column get None."""
+    columns = "step,updates,wall_s" if rows[0][1] is not None else "step,wall_s"
+    lines = [",".join(str(v) for v in (s, u, 1.0) if v is not None) for s, u in rows]
+    (job.folder / "train.csv").write_text("\n".join([columns, *lines]) + "\n")
+
+
+def test_status_reports_what_each_job_has_left_at_the_pace_measured(tmp_path, capsys):
+    from hwm_agents.common.checkpoint import run_lock
+    from hwm_zoo.leaderboard.status import sweep_status
+
+    path = tmp_path / "mine.yaml"
+    path.write_text(
+        "agents: [ppo, tdmpc2]\ntasks: [stand]\nseeds: [0, 1, 2]\nsteps: 5000\n"
+        "eval_every: 1000\neval_episodes: 1\n"
+    )
+    preset, out = load_preset(str(path)), tmp_path / "out"
+    jobs = {(j.entry, j.seed): j for j in plan_jobs(preset, out)}
+    _fake_run(jobs["ppo", 0], [5, 10, 20, 30, 40, 50])
+    _train_log(jobs["ppo", 0], [(100, None), (5000, None)])
+    _fake_run(jobs["tdmpc2", 0], [5, 10, 20, 30], finished=False)  # checkpoint at 3000
+    _train_log(jobs["tdmpc2", 0], [(400, 0), (1000, 0), (1500, 1500), (3000, 3000)])
+    _fake_run(jobs["tdmpc2", 1], [5, 10], finished=False)  # still in its seed phase
+    _train_log(jobs["tdmpc2", 1], [(500, 0), (1000, 0)])
+    for job, wall in (
+        (jobs["ppo", 0], 500.0),
+        (jobs["tdmpc2", 0], 200.0),
+        (jobs["tdmpc2", 1], 3.0),
+    ):
+        record = json.loads((job.folder / "result.json").read_text())
+        (job.folder / "result.json").write_text(json.dumps({**record, "wall_s": wall}))
+    with run_lock(jobs["tdmpc2", 0].folder):
+        rows = {(r["entry"], int(r["job"][-1])): r for r in sweep_status(list(jobs.values()))}
+    assert [rows["ppo", s]["state"] for s in (0, 1)] == ["finished", "not started"]
+    assert [rows["tdmpc2", s]["state"] for s in (0, 1, 2)] == ["running", "stopped", "not started"]
+    assert sweep_status([jobs["tdmpc2", 0]])[0]["state"] == "stopped"  # the lock is released
+    # ppo: 0.1 s a step from its first rollout; the unstarted seeds borrow it for all 5000
+    assert rows["ppo", 0]["steps_left"] == 0 and rows["ppo", 0]["hours_left"] == 0
+    assert rows["ppo", 1]["hours_left"] * 3600 == pytest.approx(500.0)
+    # tdmpc2 seed 0: 200 s over the 2000 steps after its seed phase (to 1000), 2000 left
+    assert rows["tdmpc2", 0]["s_per_step"] == pytest.approx(0.1)
+    assert rows["tdmpc2", 0]["hours_left"] * 3600 == pytest.approx(200.0)
+    # seed 1, still seeding, and seed 2 borrow seed 0's pace and seed phase
+    assert rows["tdmpc2", 1]["paced_by"] == rows["tdmpc2", 2]["paced_by"] == "tdmpc2 on stand"
+    assert rows["tdmpc2", 1]["hours_left"] * 3600 == pytest.approx(400.0)  # 4000 to train
+    assert rows["tdmpc2", 2]["hours_left"] * 3600 == pytest.approx(400.0)
+
+    assert main(["leaderboard", "--preset", str(path), "--out", str(out), "--status"]) == 0
+    printed = capsys.readouterr().out
+    assert "tdmpc2/stand/seed1  stopped" in printed and "not started" in printed
+    assert "6 jobs: 1 finished, 2 stopped, 3 not started." in printed
+    assert "21k env steps left in 5 jobs: about 0.6 hours of one job" in printed  # 2000 s
+    assert not (out / "leaderboard.md").exists()  # nothing ran, nothing was written
+    with pytest.raises(SystemExit):
+        main(["leaderboard", "--preset", str(path), "--status", "--table-only"])

@@ -389,10 +389,17 @@ def _add_leaderboard(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", help="results folder (default: results/<preset>)")
     p.add_argument("--video", action="store_true", help="record eval.mp4 for every job")
-    p.add_argument(
+    only = p.add_mutually_exclusive_group()
+    only.add_argument(
         "--table-only",
         action="store_true",
         help="run nothing; rebuild the table from the job folders",
+    )
+    only.add_argument(
+        "--status",
+        action="store_true",
+        help="run nothing; print each job's state, the env steps it has left and about how "
+        "long they take at the pace its runs measured",
     )
     p.add_argument("--no-progress", action="store_true", help="status lines instead of bars")
     p.set_defaults(func=_leaderboard)
@@ -405,6 +412,19 @@ def _names(values: list[str] | None) -> list[str] | None:
 
 def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _status(preset: Any, out: str | None) -> int:
+    """`--status`: the jobs' states and what they have left; nothing runs or is written."""
+    from hwm_zoo.leaderboard import plan_jobs, sweep_folder
+    from hwm_zoo.leaderboard.config import budget_text
+    from hwm_zoo.leaderboard.status import format_status, sweep_status
+
+    folder = sweep_folder(preset, out)
+    print(budget_text(preset))
+    print(f"in {folder}/:\n")
+    print(format_status(sweep_status(plan_jobs(preset, folder)), preset.threads_per_job))
+    return 0
 
 
 def _leaderboard(args: argparse.Namespace) -> int:
@@ -434,6 +454,8 @@ def _leaderboard(args: argparse.Namespace) -> int:
             steps=args.steps,
             video=args.video or None,
         )
+        if args.status:
+            return _status(preset, args.out)
         result = run_leaderboard(
             preset,
             args.out,

@@ -51,6 +51,23 @@ def run_lock(folder: str | os.PathLike[str]) -> Iterator[None]:
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
+def run_locked(folder: str | os.PathLike[str]) -> bool:
+    """Whether a live process holds `folder`'s run lock (a job is running there now); reads
+    only, and a lock left by a killed process does not count."""
+    import fcntl
+
+    path = Path(folder) / ".lock"
+    if not path.is_file():
+        return False
+    with open(path) as handle:  # "r": never creates nor truncates the file
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(handle, fcntl.LOCK_UN)
+        return False
+
+
 def sha256_file(path: str | os.PathLike[str]) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as f:

@@ -13,7 +13,7 @@ the leaderboard evaluates itself in a few episodes).
 
 Modules: `config` (presets, entries, jobs), `runner` (the local and Ray backends), `table`
 (aggregation, steps to convergence, the formats), `reference` (the reference columns), `plots`
-(learning curves).
+(learning curves), `status` (what a sweep has left to run, and about how long it will take).
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from hwm_zoo.leaderboard.config import (
     load_preset,
     plan_jobs,
     preset_names,
+    sweep_folder,
     table_preset,
     with_choices,
 )
@@ -48,6 +49,7 @@ __all__ = [
     "preset_names",
     "run_leaderboard",
     "steps_to_convergence",
+    "sweep_folder",
     "table_preset",
     "with_choices",
 ]
@@ -156,7 +158,7 @@ def run_leaderboard(
         raise LeaderboardError("--address is for --backend ray")
     if workers is not None and workers < 1:
         raise LeaderboardError(f"--workers must be >= 1, got {workers}")
-    out = Path(out) if out is not None else Path("results") / preset.name
+    out = sweep_folder(preset, out)
     jobs = plan_jobs(preset, out)
     todo = [job for job in jobs if not job.done()] if run else []
     log(budget_text(preset))

@@ -383,6 +383,11 @@ def job_overrides(preset: Preset, entry: Entry, task: str) -> dict[str, Any]:
     return merged
 
 
+def sweep_folder(preset: Preset, out: str | Path | None) -> Path:
+    """The sweep's results folder: `out`, else `results/<preset>`."""
+    return Path(out) if out is not None else Path("results") / preset.name
+
+
 def plan_jobs(preset: Preset, out: str | Path) -> list[Job]:
     """Every job of the sweep, validated; a job folder holding a run with other settings is an
     error (rerunning it would mix two configurations in one curve)."""
