@@ -35,3 +35,4 @@ for lane in $lanes; do
   esac
 done
 echo "started $lanes: tail -f $LANES/door.log $LANES/cpu.log"
+echo "what each job has left: $ZOO leaderboard --preset door --out zoo/results/reference/door --status (or cpu)"
