@@ -100,6 +100,15 @@ def sweep_status(jobs: list[Job]) -> list[dict[str, Any]]:
     return rows
 
 
+def _estimate_cells(row: dict[str, Any]) -> tuple[str, str]:
+    """The hours left and where their pace comes from; blank for a job with nothing left."""
+    if not row["steps_left"]:
+        return "", ""
+    if row["hours_left"] is None:
+        return "?", "no run measured"
+    return f"{row['hours_left']:.1f}", row["paced_by"]
+
+
 def format_status(rows: list[dict[str, Any]], threads: int) -> str:
     """The rows as an aligned text table, then the totals."""
     header = ("job", "state", "steps", "left", "hours left", "pace from")
@@ -109,12 +118,7 @@ def format_status(rows: list[dict[str, Any]], threads: int) -> str:
             r["state"],
             f"{steps_text(r['steps_done'])}/{steps_text(r['steps'])}",
             steps_text(r["steps_left"]),
-            ""
-            if not r["steps_left"]
-            else "?"
-            if r["hours_left"] is None
-            else f"{r['hours_left']:.1f}",
-            "" if not r["steps_left"] else r["paced_by"] or "no run measured",
+            *_estimate_cells(r),
         )
         for r in rows
     ]
