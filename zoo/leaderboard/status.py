@@ -15,7 +15,6 @@ its agent on its task. Paces measured beside other jobs on shared cores are slow
 from __future__ import annotations
 
 import csv
-from collections.abc import Callable
 from typing import Any
 
 from hwm_agents.common.checkpoint import run_locked
@@ -45,7 +44,7 @@ def seed_phase_end(job: Job) -> int | None:
 def job_status(job: Job) -> dict[str, Any]:
     """One job: its state, the steps done (at its last checkpoint) and left, its own pace."""
     run = read_run(job)
-    done = run["steps_done"] if run["status"] != "missing" else 0
+    done = run["steps_done"]  # 0 for a job not started
     if run["status"] == "finished":
         state = "finished" if job.done() else "to evaluate again"
     elif run_locked(job.folder):
@@ -70,8 +69,24 @@ def job_status(job: Job) -> dict[str, Any]:
     }
 
 
-def _mean(values: list[float]) -> float:
-    return sum(values) / len(values)
+# where a job with no pace of its own borrows one, in order: the row keys that must match
+BORROW_FROM = (
+    (("entry", "task"), "{entry} on {task}"),
+    (("entry",), "{entry} on other tasks"),
+    (("agent", "task"), "{agent} agents on {task}"),
+)
+
+
+def _borrow(row: dict[str, Any], measured: list[dict[str, Any]]) -> None:
+    """Give `row` the mean pace and seed phase of the first scope of BORROW_FROM with a
+    measured run; leave it without one when none has."""
+    for keys, label in BORROW_FROM:
+        like = [r for r in measured if all(r[k] == row[k] for k in keys)]
+        if like:
+            row["s_per_step"] = sum(r["s_per_step"] for r in like) / len(like)
+            row["seed_steps"] = round(sum(r["seed_steps"] for r in like) / len(like))
+            row["paced_by"] = label.format(**row)
+            return
 
 
 def sweep_status(jobs: list[Job]) -> list[dict[str, Any]]:
@@ -79,19 +94,9 @@ def sweep_status(jobs: list[Job]) -> list[dict[str, Any]]:
     it could borrow from has measured one)."""
     rows = [job_status(job) for job in jobs]
     measured = [r for r in rows if r["paced_by"] == "itself"]
-    scopes: list[tuple[Callable[[dict[str, Any]], str], tuple[str, ...]]] = [
-        (lambda r: f"{r['entry']} on {r['task']}", ("entry", "task")),
-        (lambda r: f"{r['entry']} on other tasks", ("entry",)),
-        (lambda r: f"{r['agent']} agents on {r['task']}", ("agent", "task")),
-    ]
     for row in rows:
-        for label, keys in scopes if row["paced_by"] is None else []:
-            like = [r for r in measured if all(r[k] == row[k] for k in keys)]
-            if like:
-                row["s_per_step"] = _mean([r["s_per_step"] for r in like])
-                row["seed_steps"] = round(_mean([r["seed_steps"] for r in like]))
-                row["paced_by"] = label(row)
-                break
+        if row["paced_by"] is None:
+            _borrow(row, measured)
         if row["s_per_step"] is None:
             row["hours_left"] = None
             continue
