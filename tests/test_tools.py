@@ -8,6 +8,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -85,6 +86,27 @@ def test_reference_runs_script_refuses_an_unknown_lane(tmp_path):
     )
     assert result.returncode == 2 and "unknown lane 'nope'" in result.stderr
     assert not list(tmp_path.iterdir())  # nothing was started
+
+
+def test_reference_runs_script_runs_each_lane_in_its_order_of_priority(tmp_path):
+    env = {**os.environ, "HWM_ZOO": "echo", "HWM_LANES": str(tmp_path)}
+    script = ROOT / "tools" / "reference_runs.sh"
+    subprocess.run(["bash", str(script)], env=env, check=True, capture_output=True)
+    logs = {lane: tmp_path / f"{lane}.log" for lane in ("door", "cpu")}
+    deadline = time.monotonic() + 30
+    lines: dict[str, list[str]] = {}
+    while time.monotonic() < deadline:  # the lanes run in the background
+        lines = {k: f.read_text().splitlines() if f.is_file() else [] for k, f in logs.items()}
+        if len(lines["door"]) == 5 and len(lines["cpu"]) == 2:
+            break
+        time.sleep(0.1)
+    board = "leaderboard --preset {0} --out zoo/results/reference/{0} --workers 1 --no-progress"
+    assert lines["door"][0] == board.format("door") + " --agents tdmpc2"
+    assert lines["door"][-1] == board.format("door")  # everything else last
+    assert lines["cpu"] == [
+        board.format("cpu") + " --agents metaworld_trust_region metaworld",
+        board.format("cpu"),
+    ]
 
 
 def test_submission_size_counts_a_replaced_binary_twice_and_fails_over_the_margin(

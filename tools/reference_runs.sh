@@ -16,11 +16,22 @@ board() {  # preset: the leaderboard's jobs of `preset`, one at a time, into zoo
   "$ZOO" leaderboard --preset "$1" --out "zoo/results/reference/$1" --workers 1 --no-progress "${@:2}"
 }
 
-# lane 1: the MetaWorld comparison on the door (seed 0 first), with the published experts
-# (`hwm-zoo train-expert NAME [--resume]` retrains one: hours; runs/ is not committed).
-lane_door() { board door --seeds 0; board door; }
-# lane 2: the cpu preset (TD-MPC2, DreamerV3-lite, SAC, PPO, MetaWorld on stand and walk)
-lane_cpu() { board cpu; }
+# lane 1: the MetaWorld comparison on the door, with the published experts (`hwm-zoo
+# train-expert NAME [--resume]` retrains one: hours; runs/ is not committed). The rows the
+# table lacks most come first: flat TD-MPC2's three seeds (the comparison's other side), the
+# three ablations of the variant that holds the door, the paper's agent and DreamerV3-lite
+# (seed 0 each); then every other seed-0 job, then the rest.
+lane_door() {
+  board door --agents tdmpc2
+  board door --seeds 0 --agents metaworld_trust_region_no_gate metaworld_trust_region_uniform \
+    metaworld_trust_region_no_guidance
+  board door --seeds 0 --agents metaworld dreamerv3
+  board door --seeds 0
+  board door
+}
+# lane 2: the cpu preset (TD-MPC2, DreamerV3-lite, SAC, PPO, MetaWorld on stand and walk), the
+# MetaWorld agents first: the other agents' rows are finished
+lane_cpu() { board cpu --agents metaworld_trust_region metaworld; board cpu; }
 
 lanes=${*:-door cpu}
 for lane in $lanes; do
