@@ -464,7 +464,7 @@ def _train_log(job, rows):
 
 def test_status_reports_what_each_job_has_left_at_the_pace_measured(tmp_path, capsys):
     from hwm_agents.common.checkpoint import run_lock
-    from hwm_zoo.leaderboard.status import sweep_status
+    from hwm_zoo.leaderboard.status import format_status, sweep_status
 
     path = tmp_path / "mine.yaml"
     path.write_text(
@@ -510,3 +510,10 @@ def test_status_reports_what_each_job_has_left_at_the_pace_measured(tmp_path, ca
     assert not (out / "leaderboard.md").exists()  # nothing ran, nothing was written
     with pytest.raises(SystemExit):
         main(["leaderboard", "--preset", str(path), "--status", "--table-only"])
+    # a finished job short of the final episodes asked for has its final evaluation left
+    again = dataclasses.replace(jobs["ppo", 0], final_eval_episodes=3)
+    (row,) = sweep_status([again])
+    assert row["state"] == "to evaluate again" and row["steps_left"] == 0
+    text = format_status([row], threads=1)
+    assert "final eval" in text.splitlines()[1]
+    assert text.endswith("0 env steps left; 1 finished job to evaluate again.")

@@ -106,7 +106,11 @@ def sweep_status(jobs: list[Job]) -> list[dict[str, Any]]:
 
 
 def _estimate_cells(row: dict[str, Any]) -> tuple[str, str]:
-    """The hours left and where their pace comes from; blank for a job with nothing left."""
+    """The hours left and where their pace comes from; blank for a job with nothing left. A
+    finished job short of its final episodes has only that evaluation left, which no pace
+    measures (an evaluation's cost is not logged apart from training's)."""
+    if row["state"] == "to evaluate again":
+        return "final eval", ""
     if not row["steps_left"]:
         return "", ""
     if row["hours_left"] is None:
@@ -133,25 +137,34 @@ def format_status(rows: list[dict[str, Any]], threads: int) -> str:
         for cells in (header, *lines)
     ]
     counts = {state: sum(r["state"] == state for r in rows) for state in STATES}
-    left = [r for r in rows if r["steps_left"]]
-    known = [r["hours_left"] for r in left if r["hours_left"] is not None]
-    unknown = len(left) - len(known)
-    hours = (
-        f"about {sum(known):.1f} hours of one job ({threads} torch thread{'s' * (threads > 1)} "
-        "each) at the paces measured"
-        if known
-        else "no run has measured a pace yet"
-    )
     text += [
         "",
         f"{len(rows)} jobs: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n) + ".",
-        f"{steps_text(sum(r['steps_left'] for r in left))} env steps left in {len(left)} "
-        f"job{'s' * (len(left) != 1)}: {hours}"
-        + (
-            f"; {unknown} job{'s' * (unknown > 1)} with no pace to go by"
-            if unknown and known
-            else ""
-        )
-        + ".",
+        _work_left(rows, threads),
     ]
     return "\n".join(text)
+
+
+def _plural(n: int, noun: str) -> str:
+    return f"{n} {noun}{'s' * (n != 1)}"
+
+
+def _work_left(rows: list[dict[str, Any]], threads: int) -> str:
+    """The totals: env steps left, the hours they take at the paces known, the jobs with no
+    pace and the finished jobs to evaluate again."""
+    left = [r for r in rows if r["steps_left"]]
+    known = [r["hours_left"] for r in left if r["hours_left"] is not None]
+    parts = [f"{steps_text(sum(r['steps_left'] for r in left))} env steps left"]
+    if left:
+        parts[0] += f" in {_plural(len(left), 'job')}: " + (
+            f"about {sum(known):.1f} hours of one job ({_plural(threads, 'torch thread')} "
+            "each) at the paces measured"
+            if known
+            else "no run has measured a pace yet"
+        )
+    if known and len(known) < len(left):
+        parts.append(f"{_plural(len(left) - len(known), 'job')} with no pace to go by")
+    again = sum(r["state"] == "to evaluate again" for r in rows)
+    if again:
+        parts.append(f"{_plural(again, 'finished job')} to evaluate again")
+    return "; ".join(parts) + "."
