@@ -16,6 +16,18 @@ import pytest
 TOOLS = Path(__file__).resolve().parents[1] / "tools"
 
 
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """Every test on one torch thread, restored after it: an agent built with `threads=N` sets
+    torch's global count, which would otherwise leak into the tests after it on that worker."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 @pytest.fixture
 def load_tool(monkeypatch) -> Callable[[str], ModuleType]:
     """A script of tools/ as a module (tools/ is not a package), registered in sys.modules for

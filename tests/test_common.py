@@ -183,7 +183,7 @@ def test_buffer_ring_wraps_without_crossing_the_write_head():
     assert buffer.transitions == 36 and buffer.episodes == 4
 
 
-def test_buffer_state_round_trip_and_memory():
+def test_buffer_state_round_trip_keeps_transitions_and_extras():
     buffer = EpisodeReplayBuffer(50, 2, 1, extras={"a_ref": 1})
     buffer.start_episode(np.zeros(2))
     for t in range(10):
@@ -290,8 +290,12 @@ def test_run_episodes_counts_returns_lengths_and_successes():
     env = gym.make("Pendulum-v1", max_episode_steps=20)
     result = run_episodes(env, lambda obs: np.zeros(1, np.float32), 3, seed=5)
     assert result.lengths == (20, 20, 20) and result.successes == (False, False, False)
-    again = run_episodes(env, lambda obs: np.zeros(1, np.float32), 3, seed=5)
-    assert result.returns == again.returns
+    by_hand = []  # episode k is seeded seed + k, its return the sum of its rewards
+    for k in range(3):
+        env.reset(seed=5 + k)
+        by_hand.append(sum(float(env.step(np.zeros(1, np.float32))[1]) for _ in range(20)))
+    assert result.returns == pytest.approx(by_hand)
+    assert len(set(result.returns)) == 3  # three different starts
     with pytest.raises(ValueError, match="episodes"):
         run_episodes(env, lambda obs: np.zeros(1), 0)
 

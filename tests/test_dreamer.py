@@ -19,8 +19,6 @@ from hwm_agents.dreamer import PRESETS, DreamerConfig, DreamerV3
 from hwm_agents.dreamer.losses import ReturnNormalizer, categorical_kl, kl_losses, lambda_return
 from hwm_agents.dreamer.networks import RSSM, WorldModel
 
-torch.set_num_threads(1)
-
 # A tiny agent that updates after 100 steps, on small batches: fast enough for unit tests.
 FAST = dict(
     preset="tiny",
@@ -268,18 +266,20 @@ def test_cuda_update() -> None:
 
 # --- learning -------------------------------------------------------------------------------
 def test_tiny_learns_pendulum() -> None:
-    """Random play scores about −1200 (the untrained agent about as badly); `tiny` must
-    clearly beat it after a short run."""
+    """The untrained agent scores below -900 (random play about −1200); `tiny` must gain at
+    least 300 of return after a short run."""
     env = pendulum()
     agent = DreamerV3(env, preset="tiny", device="cpu", seed=0)
+    before = agent.evaluate(pendulum(), episodes=3, seed=1000).mean_return
     started = time.time()
     agent.learn(LEARN_STEPS)
     result = agent.evaluate(pendulum(), episodes=3, seed=1000)
     print(
         f"tiny on Pendulum-v1: {LEARN_STEPS} steps, {agent.num_updates} updates, "
-        f"{time.time() - started:.0f} s, eval returns {result.returns}"
+        f"{time.time() - started:.0f} s, eval returns {result.returns} ({before:.0f} before)"
     )
-    assert result.mean_return > -900, result.returns
+    assert before < -900
+    assert result.mean_return > max(-900, before + 300), (before, result.returns)
 
 
 LEARN_STEPS = 2400  # 500 updates after the 400-step prefill

@@ -312,12 +312,8 @@ def test_start_after_begins_episodes_where_the_predecessors_hand_over():
     handed_over = info["start_after_steps"]
     assert 0 < handed_over < 300
     np.testing.assert_allclose(obs, base.current_observation())
-    steps, done = 0, False
-    while not done:
-        _, _, terminated, truncated, _ = env.step(np.zeros(19, np.float32))
-        steps, done = steps + 1, terminated or truncated
-    if truncated:
-        assert steps == 400 - handed_over  # the predecessors' steps count toward the limit
+    # the predecessors' steps count toward the time limit
+    assert env.get_wrapper_attr("_elapsed_steps") == handed_over
     door = gym.make("HWM-Door-v0")
     # two stages run in turn; a stage whose predicate already holds hands over at once
     chained = StartAfter(door, [Stage(_Still(), "upright", 5), Stage(_Still(), "passed_door", 3)])

@@ -33,14 +33,6 @@ DOOR_TARGETS, DOOR_PREDICATES = task_names("door")
 DOOR_PARTS = {"door_handle": "handle_rel"}
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 # --- fusion ------------------------------------------------------------------------------------
 
 

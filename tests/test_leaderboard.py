@@ -510,6 +510,7 @@ def test_status_reports_what_each_job_has_left_at_the_pace_measured(tmp_path, ca
     assert not (out / "leaderboard.md").exists()  # nothing ran, nothing was written
     with pytest.raises(SystemExit):
         main(["leaderboard", "--preset", str(path), "--status", "--table-only"])
+    assert "not allowed with argument --status" in capsys.readouterr().err
     # a finished job short of the final episodes asked for has its final evaluation left
     again = dataclasses.replace(jobs["ppo", 0], final_eval_episodes=3)
     (row,) = sweep_status([again])

@@ -327,7 +327,8 @@ def test_plan_alone_acts_with_the_plan_weights_as_the_agent_fuses_them_at_alpha_
     action = policy.act(obs)
     ref = agent.fuse(agent._guide, obs)  # the agent's guide is on its own env: same predicates
     np.testing.assert_allclose(action, agent.rescaler.to_env(ref.a_ref), atol=1e-6)
-    assert policy.describe()["steps"] == " → ".join(policy.plan.experts)
+    # the uniform plan is one step of equal weights: its top expert is the first card's
+    assert policy.describe()["steps"] == policy.expert_names[0] == "press"
     # one expert with all the weight is that expert, and the episode is the expert's
     single = PlanPolicy(stand(), MetaWorldConfig(planner="uniform", experts=("stand",)))
     expert = load_library(["stand"])["stand"]

@@ -319,7 +319,8 @@ def test_sac_learns_pendulum():
 
 def test_ppo_learns_target_with_normalization():
     """Acting 0 scores −5 on TargetEnv and random play about −6.7; the optimum is 0. The
-    observations are scaled by 5, so acting on unnormalized observations would miss badly."""
+    observations are scaled by 5 and normalized in training: `act` must apply the statistics
+    learning used, or the evaluation after learning misses the targets."""
     agent = SB3PPO(
         TargetEnv(scale=5.0),
         normalize=True,

@@ -80,6 +80,7 @@ def test_bad_input_exits_with_a_message(capsys: pytest.CaptureFixture[str]) -> N
     assert "--base-url and --model" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["plan", "walk", "--backend", "gpt"])
+    assert "invalid choice: 'gpt'" in capsys.readouterr().err
 
 
 def test_no_command_prints_help(capsys: pytest.CaptureFixture[str]) -> None:

@@ -142,6 +142,19 @@ def test_info_has_every_reward_term_and_success_at_episode_end(env_id):
     assert set(terms) <= set(info)
 
 
+def test_is_success_turns_true_at_the_step_the_return_reaches_the_bar():
+    """Success is the return so far against the bar: false before, true from that step on (a
+    bar no 5-step episode reaches cannot show this, so it is set between two steps' returns)."""
+    env = gym.make("HWM-Stand-v0", max_episode_steps=5)
+    env.reset(seed=0)
+    returns = np.cumsum([env.step(np.zeros(19, np.float32))[1] for _ in range(5)])
+    assert np.all(np.diff(returns) > 0)
+    env.reset(seed=0)
+    env.unwrapped.success_bar = float(returns[1] + returns[2]) / 2
+    successes = [env.step(np.zeros(19, np.float32))[4]["is_success"] for _ in range(5)]
+    assert successes == [False, False, True, True, True]
+
+
 def test_falling_terminates_stand_and_door_but_not_reach():
     lengths = {}
     for env_id in ("HWM-Stand-v0", "HWM-Door-v0", "HWM-Reach-v0"):

@@ -31,14 +31,6 @@ TINY = dict(
 )
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def pendulum() -> gym.Env:
     return gym.make("Pendulum-v1")
 
@@ -249,11 +241,15 @@ def test_policy_prior_acting_without_planning():
 
 
 def test_tdmpc2_learns_pendulum(tmp_path):
-    """Random actions score about -1200; a working TD-MPC2 swings up within 2000 steps."""
+    """The untrained agent scores below -900 (random actions about -1200); a working TD-MPC2
+    gains at least 300 of return within 2000 steps."""
     agent = TDMPC2(pendulum(), **{**TINY, "seed_steps": 600, "pretrain_updates": 300, "seed": 0})
+    before = agent.evaluate(pendulum(), episodes=3, seed=100).mean_return
     agent.learn(2000, log_dir=tmp_path)
     result = agent.evaluate(pendulum(), episodes=3, seed=100)
-    assert result.mean_return > -900, result.returns
+    print(f"TD-MPC2 on Pendulum-v1: {before:.0f} before, {result.returns} after 2000 steps")
+    assert before < -900
+    assert result.mean_return > max(-900, before + 300), (before, result.returns)
     assert (tmp_path / "train.csv").read_text().count("\n") == 11  # header + 10 episodes
     assert dataclasses.asdict(agent.cfg)["discount"] == pytest.approx(0.975)
 

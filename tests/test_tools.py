@@ -101,8 +101,15 @@ def test_reference_runs_script_runs_each_lane_in_its_order_of_priority(tmp_path)
             break
         time.sleep(0.1)
     board = "leaderboard --preset {0} --out zoo/results/reference/{0} --workers 1 --no-progress"
-    assert lines["door"][0] == board.format("door") + " --agents tdmpc2"
-    assert lines["door"][-1] == board.format("door")  # everything else last
+    door = board.format("door")
+    assert lines["door"] == [
+        door + " --agents tdmpc2",
+        door + " --seeds 0 --agents metaworld_trust_region_no_gate metaworld_trust_region_uniform"
+        " metaworld_trust_region_no_guidance",
+        door + " --seeds 0 --agents metaworld dreamerv3",
+        door + " --seeds 0",
+        door,  # everything else last
+    ]
     assert lines["cpu"] == [
         board.format("cpu") + " --agents metaworld_trust_region metaworld",
         board.format("cpu"),

@@ -85,7 +85,8 @@ def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
     assert main([*args, "--steps", "100"]) == 0
     assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100]
     fresh = json.loads((out / "result.json").read_text())
-    assert fresh["wall_s"] < record["wall_s"] + 60 and len(fresh["segments"]) == 1
+    assert len(fresh["segments"]) == 1  # and its clock starts at 0, not at the lost run's
+    assert fresh["wall_s"] == pytest.approx(fresh["segments"][0]["wall_s"], abs=0.2)
 
 
 def test_a_finished_job_asked_for_more_final_episodes_is_evaluated_again(tmp_path, capsys):
@@ -161,6 +162,7 @@ def test_train_job_errors_are_clear(tmp_path, capsys):
     assert "final_eval_episodes" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["train", "nosuchagent", "Pendulum-v1", "--steps", "10", "--out", out])
+    assert "invalid choice: 'nosuchagent'" in capsys.readouterr().err
 
 
 def test_a_job_folder_in_use_is_refused(tmp_path, capsys):
