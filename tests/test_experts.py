@@ -15,13 +15,10 @@ from hwm_agents.common.checkpoint import CheckpointError, load_checkpoint, save_
 from hwm_agents.common.evaluation import run_episodes
 from hwm_agents.experts import library_root, load_expert, write_manifest
 from hwm_agents.experts.evaluate import bound_policy
-from hwm_agents.experts.library import has_weights
 from hwm_agents.experts.policy import ExpertPolicy
 from hwm_agents.experts.shaping import ScaledActions, Shaping
 from hwm_agents.experts.train import ExpertRecipe, make_training_env
 from hwm_envs.registration import layout_hash, obs_layout_of
-
-needs_stand = pytest.mark.skipif(not has_weights("stand"), reason="stand expert not trained")
 
 
 @pytest.fixture
@@ -119,7 +116,6 @@ def test_missing_expert_and_untrained_expert_errors(library):
         load_expert("run", root=library)
 
 
-@needs_stand
 def test_tampered_expert_is_refused(library):
     blob = library / "stand" / "policy.safetensors"
     data = bytearray(blob.read_bytes())
@@ -129,7 +125,6 @@ def test_tampered_expert_is_refused(library):
         load_expert("stand", root=library)
 
 
-@needs_stand
 def test_layout_mismatch_is_refused(library):
     tensors, meta = load_checkpoint(library / "stand" / "policy")
     save_checkpoint(library / "stand" / "policy", tensors, {**meta, "layout_hash": "0" * 64})
@@ -142,7 +137,6 @@ def test_layout_mismatch_is_refused(library):
         load_expert("stand", root=library)
 
 
-@needs_stand
 def test_expert_card_records_its_provenance():
     record = json.loads((library_root() / "stand" / "policy.json").read_text())
     meta = record["meta"]
@@ -151,7 +145,6 @@ def test_expert_card_records_its_provenance():
     assert (library_root() / "stand" / "policy.safetensors").stat().st_size < 5_000_000
 
 
-@needs_stand
 def test_shipped_stand_expert_stays_up_where_zero_actions_fall():
     env = gym.make("HWM-Stand-v0", max_episode_steps=300)
     expert = load_expert("stand", layout=env.unwrapped.obs_layout)
@@ -162,7 +155,6 @@ def test_shipped_stand_expert_stays_up_where_zero_actions_fall():
     assert skilled.mean_return > 2 * zero.mean_return
 
 
-@pytest.mark.skipif(not has_weights("walk"), reason="walk expert not trained")
 def test_shipped_walk_expert_walks_forward():
     env = gym.make("HWM-Walk-v0", max_episode_steps=300)
     layout = env.unwrapped.obs_layout
@@ -174,7 +166,6 @@ def test_shipped_walk_expert_walks_forward():
     assert skilled.mean_return > 3 * zero.mean_return
 
 
-@needs_stand
 def test_evaluation_is_recorded_in_the_card_and_manifest(library):
     from hwm_agents.experts.evaluate import record_evaluation
 

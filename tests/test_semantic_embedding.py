@@ -201,7 +201,8 @@ def test_bad_arguments_raise_clear_errors(planner: EmbeddingPlanner) -> None:
 
 def test_library_matches_the_envs() -> None:
     """HWM_TASKS mirrors each env's targets() and predicates()."""
-    gym = pytest.importorskip("gymnasium")
+    import gymnasium as gym
+
     import hwm_envs  # noqa: F401  (registers the ids)
 
     for task, (targets, predicates) in HWM_TASKS.items():
