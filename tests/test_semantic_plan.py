@@ -18,17 +18,10 @@ from hwm_agents.semantic import (
     softmax_weights,
 )
 from hwm_agents.semantic.base import check_instruction, check_names
+from hwm_agents.semantic.vocabulary import task_names
 
 CARDS = library_cards()
-DOOR_TARGETS = ("door_handle", "doorway")
-DOOR_PREDICATES = (
-    "near_handle",
-    "handle_turned",
-    "door_ajar",
-    "door_open",
-    "passed_door",
-    "upright",
-)
+DOOR_TARGETS, DOOR_PREDICATES = task_names("door")  # the names HWM-Door reports
 
 
 def one_hot(name: str) -> dict[str, float]:
