@@ -27,8 +27,9 @@ from hwm_agents.hierarchical.guide import expert_sources
 from hwm_agents.semantic import EmbeddingPlanner, Plan, PlanError, PlanStep
 from hwm_agents.semantic.vocabulary import task_names
 
+from helpers import door_plan, one_hot
+
 CARDS = library_cards()
-NAMES = [card.name for card in CARDS]
 DOOR_TARGETS, DOOR_PREDICATES = task_names("door")
 DOOR_PARTS = {"door_handle": "handle_rel"}
 
@@ -360,19 +361,6 @@ def test_gate_trainer_state_round_trips() -> None:
 # --- the plan runner ---------------------------------------------------------------------------
 
 
-def one_hot(name: str) -> dict[str, float]:
-    return {n: float(n == name) for n in NAMES}
-
-
-def door_plan(first: str = "walk") -> Plan:
-    steps = (
-        PlanStep(one_hot(first), "near_handle", {}, "walk to the door"),
-        PlanStep(one_hot("reach"), "handle_turned", {"goal_rel": "door_handle"}, "press it"),
-        PlanStep(one_hot("walk"), "passed_door", {}, "walk through"),
-    )
-    return Plan("walk to the door, press it, walk through", one_hot("walk"), steps, "test")
-
-
 def predicates(*true: str) -> dict[str, bool]:
     return {name: name in true for name in DOOR_PREDICATES}
 
@@ -388,7 +376,7 @@ def test_plan_runner_advances_on_predicates_to_the_end() -> None:
     runner.update(predicates("near_handle"))
     assert runner.index == 1 and runner.steps_in_step == 1
     assert runner.binding == {"goal_rel": "handle_rel"}  # the env part that feeds the slot
-    np.testing.assert_array_equal(runner.weight_vector(), [float(n == "reach") for n in NAMES])
+    np.testing.assert_array_equal(runner.weight_vector(), list(one_hot("reach").values()))
     assert runner.weights == one_hot("reach")
     runner.update(predicates("near_handle", "handle_turned", "passed_door"))  # two at once
     assert runner.index == 2 and runner.done

@@ -91,7 +91,9 @@ def test_tiny_preset_end_to_end(tiny_run):
     table = json.loads((tiny_run / "leaderboard.json").read_text())
     cells = table["tasks"]["stand"]["cells"]
     assert [cells[e]["status"] for e in ("ppo", "tdmpc2")] == ["finished", "finished"]
-    assert all(cells[e]["counted"] and cells[e]["return_mean"] > 0 for e in cells)
+    for entry, cell in cells.items():  # a seed's return is its last evaluation's
+        last = _eval_rows(tiny_run / entry / "stand" / "seed0")[-1]
+        assert cell["counted"] and cell["return_mean"] == float(last["return_mean"])
     assert "commit" in table and "hardware" in table
     with open(tiny_run / "leaderboard.csv", newline="") as f:
         assert [(r["entry"], r["status"]) for r in csv.DictReader(f)] == [

@@ -20,24 +20,18 @@ from hwm_agents.experts import load_library
 from hwm_agents.hierarchical import MetaWorldAgent, MetaWorldConfig, PlanPolicy
 from hwm_zoo.cli import main
 
-TINY = dict(
-    model_size="1M",
-    enc_dim=32,
-    mlp_dim=64,
-    latent_dim=32,
-    num_samples=32,
-    num_elites=4,
-    num_pi_trajs=2,
-    iterations=2,
-    batch_size=16,
-    seed_steps=60,
-    pretrain_updates=3,
-    threads=1,
-    gate_hidden=(32,),
-    gate_embed_dim=8,
-    expert_trajs=4,
-    planner="uniform",
-)
+from helpers import SMALL_TDMPC2, set_args
+
+TINY = {
+    **SMALL_TDMPC2,
+    "batch_size": 16,
+    "seed_steps": 60,
+    "pretrain_updates": 3,
+    "gate_hidden": (32,),
+    "gate_embed_dim": 8,
+    "expert_trajs": 4,
+    "planner": "uniform",
+}
 
 
 def stand() -> gym.Env:
@@ -344,17 +338,26 @@ def test_plan_alone_acts_with_the_plan_weights_as_the_agent_fuses_them_at_alpha_
         PlanPolicy(stand(), {"planner": "uniform"})
 
 
-def test_steps_log_records_weights_and_plan_step(tmp_path):
-    agent = agent_on(step_log_every=5)
+@pytest.mark.parametrize("seed_noise", [0.0, 0.05])
+def test_steps_log_records_weights_and_plan_step(tmp_path, seed_noise):
+    """In the seed phase the action is a_ref + noise: ‖a − a_ref‖ is 0 without noise (a_ref, a
+    mix of in-box actions, is never clipped) and about seed_noise·√dim with it."""
+    agent = agent_on(step_log_every=5, seed_noise=seed_noise)
     agent.learn(30, log_dir=tmp_path)
     with open(tmp_path / "steps.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [int(r["step"]) for r in rows] == list(range(0, 30, 5))
     names = agent.expert_names
+    expected = seed_noise * np.sqrt(agent.action_dim)
     for r in rows:
         for key in ("w", "p", "w_tilde"):
             assert sum(float(r[f"{key}_{n}"]) for n in names) == pytest.approx(1.0, abs=1e-4)
-        assert float(r["ref_distance"]) >= 0 and r["plan_step"] == "0"
+        assert r["plan_step"] == "0"
+        distance = float(r["ref_distance"])
+        if seed_noise:
+            assert 0.4 * expected < distance < 1.6 * expected
+        else:
+            assert distance == 0.0
 
 
 def test_save_load_resumes_with_gate_plan_and_expert_check(tmp_path):
@@ -387,9 +390,6 @@ def test_save_load_resumes_with_gate_plan_and_expert_check(tmp_path):
 
 def test_train_cli_runs_metaworld_on_the_door_end_to_end(tmp_path):
     out = tmp_path / "door"
-    tiny = [
-        f"{k}={list(v) if isinstance(v, tuple) else v}" for k, v in TINY.items() if k != "planner"
-    ]
     args = [
         "train",
         "metaworld",
@@ -405,8 +405,7 @@ def test_train_cli_runs_metaworld_on_the_door_end_to_end(tmp_path):
         "--checkpoint-every",
         "120",
     ]
-    for item in tiny:
-        args += ["--set", item]
+    args += set_args({k: v for k, v in TINY.items() if k != "planner"})
     assert main(args) == 0
     with open(out / "steps.csv", newline="") as f:
         rows = list(csv.DictReader(f))

@@ -146,7 +146,37 @@ def test_deterministic(planner: EmbeddingPlanner) -> None:
     text = "Approach the door, turn the handle, push it open and walk to the other side."
     fresh = EmbeddingPlanner(encoder=default_encoder())
     assert planner.plan(text, CARDS, *DOOR).to_json() == fresh.plan(text, CARDS, *DOOR).to_json()
-    assert planner.plan(text, CARDS, *DOOR) == planner.plan(text, CARDS, *DOOR)  # cache hit
+    assert planner.plan(text, CARDS, *DOOR) == planner.plan(text, CARDS, *DOOR)
+
+
+class CountingEncoder:
+    """An encoder that records every text it is asked to encode."""
+
+    def __init__(self, inner: object) -> None:
+        self.inner, self.texts = inner, []
+
+    def encode(self, texts: list[str]) -> np.ndarray:
+        self.texts.extend(texts)
+        return self.inner.encode(texts)
+
+
+def test_embeddings_are_cached_per_text_and_evicted_least_recent_first(
+    planner: EmbeddingPlanner,
+) -> None:
+    counting = CountingEncoder(planner.encoder)
+    cached = EmbeddingPlanner(encoder=counting)
+    text = "Approach the door, turn the handle, push it open and walk to the other side."
+    first = cached.plan(text, CARDS, *DOOR)
+    encoded = len(counting.texts)
+    assert encoded == len(set(counting.texts)) > len(CARDS)  # each text once
+    assert cached.plan(text, CARDS, *DOOR) == first and len(counting.texts) == encoded
+    small = EmbeddingPlanner(encoder=counting, cache_size=2)
+    small._embed(["walk", "stand"])
+    small._embed(["walk"])  # now the more recent of the two
+    small._embed(["reach"])  # evicts "stand"
+    counting.texts.clear()
+    small._embed(["walk", "stand", "reach"])
+    assert counting.texts == ["stand"]
 
 
 def test_split_clauses() -> None:

@@ -20,27 +20,10 @@ from hwm_agents.semantic import (
 from hwm_agents.semantic.base import check_instruction, check_names
 from hwm_agents.semantic.vocabulary import task_names
 
+from helpers import door_plan, one_hot
+
 CARDS = library_cards()
 DOOR_TARGETS, DOOR_PREDICATES = task_names("door")  # the names HWM-Door reports
-
-
-def one_hot(name: str) -> dict[str, float]:
-    return {card.name: float(card.name == name) for card in CARDS}
-
-
-def door_plan() -> Plan:
-    steps = (
-        PlanStep(one_hot("walk"), "near_handle", {}, "walk to the door"),
-        PlanStep(one_hot("reach"), "handle_turned", {"goal_rel": "door_handle"}, "press it"),
-        PlanStep(one_hot("walk"), "passed_door", {}, "walk through"),
-    )
-    return Plan(
-        "walk to the door, press it, walk through",
-        one_hot("walk"),
-        steps,
-        "test",
-        {"note": "hand-made"},
-    )
 
 
 def test_library_cards_are_the_six_experts() -> None:

@@ -17,6 +17,8 @@ import torch
 
 from hwm_agents.common.checkpoint import save_checkpoint, sha256_file
 
+from helpers import SMALL_TDMPC2, set_args
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -242,21 +244,10 @@ def test_episode_phases_finds_where_each_episode_fell(tmp_path, capsys, load_too
         tool.main([str(tmp_path), "--window", "0"])
 
 
-TINY_SETTINGS = {  # a TD-MPC2 job on Pendulum in seconds
-    "model_size": "1M",
-    "enc_dim": 32,
-    "mlp_dim": 64,
-    "latent_dim": 32,
-    "num_samples": 32,
-    "num_elites": 4,
-    "num_pi_trajs": 2,
-    "iterations": 2,
-    "batch_size": 16,
-    "seed_steps": 50,
-    "threads": 1,
-}
-TINY_JOB = [arg for k, v in TINY_SETTINGS.items() for arg in ("--set", f"{k}={v}")] + [
-    *("--eval-every", "100", "--eval-episodes", "1", "--checkpoint-every", "100")
+# a TD-MPC2 job on Pendulum in seconds
+TINY_JOB = [
+    *set_args({**SMALL_TDMPC2, "batch_size": 16, "seed_steps": 50}),
+    *("--eval-every", "100", "--eval-episodes", "1", "--checkpoint-every", "100"),
 ]
 
 

@@ -11,32 +11,9 @@ import pytest
 from hwm_agents.experts import library_root
 from hwm_zoo.cli import main
 
-TINY_TDMPC2 = [
-    "--set",
-    "model_size=1M",
-    "--set",
-    "enc_dim=32",
-    "--set",
-    "mlp_dim=64",
-    "--set",
-    "latent_dim=32",
-    "--set",
-    "num_samples=32",
-    "--set",
-    "num_elites=4",
-    "--set",
-    "num_pi_trajs=2",
-    "--set",
-    "iterations=2",
-    "--set",
-    "batch_size=32",
-    "--set",
-    "seed_steps=100",
-    "--set",
-    "pretrain_updates=5",
-    "--set",
-    "threads=1",
-]
+from helpers import SMALL_TDMPC2, set_args
+
+TINY_TDMPC2 = set_args({**SMALL_TDMPC2, "batch_size": 32, "seed_steps": 100, "pretrain_updates": 5})
 
 
 def _rows(path):
