@@ -21,7 +21,7 @@ from hwm_zoo.leaderboard import (
     table_preset,
     with_choices,
 )
-from hwm_zoo.leaderboard.config import budget_text, load_entry, steps_text
+from hwm_zoo.leaderboard.config import LeaderboardError, budget_text, load_entry, steps_text
 
 JOB = Path("tdmpc2") / "stand" / "seed0"  # a job folder of the tiny preset, under its --out
 
@@ -406,6 +406,7 @@ def _fake_run(job, returns, finished=True):
                 "agent": job.agent,
                 "env_id": job.env_id,
                 "steps": job.steps,
+                "seed": job.seed,
                 "finished": finished,
                 "num_timesteps": steps[-1],
                 "overrides": job.overrides,
@@ -423,6 +424,27 @@ def test_a_finished_job_is_done_only_with_its_final_episodes(tmp_path):
     _fake_run(job, [5, 10, 20])  # its last evaluation ran 1 episode
     assert job.done() and dataclasses.replace(job, final_eval_episodes=1).done()
     assert not dataclasses.replace(job, final_eval_episodes=3).done()
+
+
+def test_a_folder_holding_another_job_is_refused(tmp_path):
+    preset = tmp_path / "mine.yaml"
+    preset.write_text("agents: [ppo]\ntasks: [stand]\nsteps: 2000\neval_every: 1000\n")
+    (job,) = plan_jobs(load_preset(str(preset)), tmp_path / "out")
+    _fake_run(job, [5, 10])
+    assert plan_jobs(load_preset(str(preset)), tmp_path / "out") == [job]
+    record = json.loads((job.folder / "result.json").read_text())
+    for key, value, shown in [
+        ("seed", 1, "seed 1"),
+        ("env_id", "HWM-Walk-v0", "on HWM-Walk-v0"),
+        ("overrides", {**job.overrides, "n_envs": 8}, "'n_envs': 8"),
+    ]:
+        (job.folder / "result.json").write_text(json.dumps({**record, key: value}))
+        with pytest.raises(LeaderboardError, match=shown):
+            plan_jobs(load_preset(str(preset)), tmp_path / "out")
+    # the runtime keys may differ between the runs of one folder
+    changed = {**record, "overrides": {**job.overrides, "threads": 2, "device": "cuda"}}
+    (job.folder / "result.json").write_text(json.dumps(changed))
+    assert plan_jobs(load_preset(str(preset)), tmp_path / "out") == [job]
 
 
 def test_table_marks_partial_runs_and_computes_the_improvement(tmp_path):

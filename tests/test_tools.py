@@ -244,9 +244,9 @@ def test_episode_phases_finds_where_each_episode_fell(tmp_path, capsys, load_too
         tool.main([str(tmp_path), "--window", "0"])
 
 
-# a TD-MPC2 job on Pendulum in seconds
+TINY_SETTINGS = {**SMALL_TDMPC2, "batch_size": 16, "seed_steps": 50}  # a Pendulum job in seconds
 TINY_JOB = [
-    *set_args({**SMALL_TDMPC2, "batch_size": 16, "seed_steps": 50}),
+    *set_args(TINY_SETTINGS),
     *("--eval-every", "100", "--eval-episodes", "1", "--checkpoint-every", "100"),
 ]
 
@@ -286,7 +286,11 @@ def test_fork_continues_a_job_from_an_earlier_checkpoint_under_changed_settings(
     with pytest.raises(FileExistsError):
         tool.fork(source, target, {"plan_pessimism": 2.0})
 
-    assert zoo([*train, "--out", str(target), "--steps", "200"]) == 0  # resumes as any job
+    assert record["overrides"] == {**TINY_SETTINGS, "plan_pessimism": 1.0}
+    assert zoo([*train, "--out", str(target), "--steps", "200"]) == 2  # the source's job
+    assert "'plan_pessimism': 1.0" in capsys.readouterr().err
+    changed = [*train, "--set", "plan_pessimism=1.0"]
+    assert zoo([*changed, "--out", str(target), "--steps", "200"]) == 0  # resumes as any job
     assert "resumed at step 100" in capsys.readouterr().out
     assert _eval_steps(target) == [0, 100, 200]
     resumed = json.loads((target / "result.json").read_text())

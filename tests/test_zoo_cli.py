@@ -16,6 +16,10 @@ from helpers import SMALL_TDMPC2, set_args
 TINY_TDMPC2 = set_args({**SMALL_TDMPC2, "batch_size": 32, "seed_steps": 100, "pretrain_updates": 5})
 
 
+def _contents(folder):
+    return {p.name: p.read_bytes() for p in folder.iterdir() if p.suffix != ".lock"}
+
+
 def _rows(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
@@ -49,14 +53,29 @@ def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
     assert (out / "curve.png").stat().st_size > 1000
     assert main([*args, "--steps", "200"]) == 0
     assert "finished already" in capsys.readouterr().out
-    assert main([*args, "--steps", "300"]) == 0  # a larger budget resumes from the checkpoint
+    bare = args[: -len(TINY_TDMPC2)]  # without --set, the folder's run keeps its settings
+    assert main([*bare, "--steps", "300"]) == 0  # a larger budget resumes from the checkpoint
     assert "resumed at step 200" in capsys.readouterr().out
+    assert json.loads((out / "result.json").read_text())["overrides"]["mlp_dim"] == 64
     assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100, 200, 300]
     segments = json.loads((out / "result.json").read_text())["segments"]
     assert [(s["from_step"], s["to_step"]) for s in segments] == [(0, 200), (200, 300)]
     assert all(s["commit"] and s["cpu"] and s["wall_s"] >= 0 for s in segments)
     # a resumed run starts a fresh episode: Pendulum's 200-step episode is still open at 300
     assert [int(r["step"]) for r in _rows(out / "train.csv")] == [200]
+    # another job in the same folder, or a budget below the checkpoint, is refused untouched
+    files = _contents(out)
+    for extra, message in [
+        (["--steps", "300", "--seed", "3"], "seed 3"),
+        (["--steps", "300", "--set", "mlp_dim=48"], "'mlp_dim': 48"),
+        (["--steps", "200"], "past the 200 steps"),
+    ]:
+        assert main([*args, *extra]) == 2
+        assert message in capsys.readouterr().err and _contents(out) == files
+    other_env = ["train", "tdmpc2", "MountainCarContinuous-v0", *args[3:], "--steps", "300"]
+    assert main(other_env) == 2
+    assert "holds a run of tdmpc2 on Pendulum-v1" in capsys.readouterr().err
+    assert _contents(out) == files
     for path in out.glob("checkpoint.*"):  # a lost checkpoint: the job starts over, cleanly
         path.unlink()
     assert main([*args, "--steps", "100"]) == 0

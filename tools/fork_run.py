@@ -6,9 +6,10 @@ shares everything up to that step (weights, buffer, optimizers, logs) with the r
         --checkpoint /tmp/anch25k/checkpoint --set critic_target=reference
 
 The new folder gets the checkpoint with the changed config, the source's train/eval/steps logs
-cut at the checkpoint's step, a result.json whose segments end there, and `fork.json` (source
-folder, step, the source checkpoint's sha256, the changes, this commit). Resume it as any job:
-`hwm-zoo train <agent> <env> --steps N --out <new folder> ...` (the config is the checkpoint's).
+cut at the checkpoint's step, a result.json whose segments end there and whose overrides are the
+source's with the changes, and `fork.json` (source folder, step, the source checkpoint's sha256,
+the changes, this commit). Resume it as any job: `hwm-zoo train <agent> <env> --steps N --out
+<new folder>`, with no `--set` (the folder's settings) or the source's and the changes.
 Only keys the agent reads afresh at every step may change (`FORKABLE`): shapes, optimizer
 settings and seeds stay the checkpoint's.
 """
@@ -96,6 +97,7 @@ def fork(
                 "num_timesteps": step,
                 "wall_s": wall,
                 "config": to_dict(config),
+                "overrides": {**record.get("overrides", {}), **changes},
                 "segments": segments,
             },
             indent=1,

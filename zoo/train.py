@@ -8,7 +8,10 @@ The job folder holds `checkpoint.*` (agent with its replay buffer, written atomi
 episode), `eval.csv` (every `--eval-every` steps: mean/std return and success over
 `--eval-episodes` seeded episodes),
 `result.json` (provenance: commit, command, config, package versions, hardware, wall time) and
-`curve.png`. Rerunning the same command resumes from the checkpoint; a finished job is skipped.
+`curve.png`. Rerunning the same command resumes from the checkpoint (without `--set`, the
+folder's run keeps its recorded settings); a finished job is skipped. A folder whose run is
+another job (agent, env, seed or settings) is refused, and so is a budget below its checkpoint's
+step: both leave the folder as it was.
 A run resumed across sessions may span commits and machines: `result.json`'s `segments` lists
 each stretch of steps with the commit, CPU and wall time it ran under.
 """
@@ -30,6 +33,7 @@ from hwm_agents.common.config import parse_overrides, to_dict
 from hwm_agents.common.logging import CSVLogger, last_row, replace_last_row, truncate_log
 from hwm_agents.common.provenance import provenance
 from hwm_agents.registry import agent_class
+from hwm_zoo.job_identity import comparable, job_mismatch
 
 EVAL_SEED = 1_000_000  # evaluation episodes never reuse training seeds
 # The per-step CSVs, each with how a resume at step n trims it: a row of train.csv or eval.csv
@@ -75,20 +79,31 @@ def _run_job(
     progress: bool = False,
     log: Any = print,
 ) -> dict[str, Any]:
+    values = parse_overrides(overrides) if isinstance(overrides, list) else dict(overrides or {})
     result_path = out / "result.json"
     if result_path.is_file():
         record = json.loads(result_path.read_text())
+        if not comparable(values):  # no settings named: the folder's run keeps its own
+            values = {**record.get("overrides", {}), **values}
+        wrong = job_mismatch(record, agent_name, env_id, seed, values)
+        if wrong:
+            raise ValueError(f"{out}: {wrong}; choose another --out or the same job's settings")
         if record.get("finished") and record.get("steps") == steps:
             if not evaluated_enough(out, final_eval_episodes):
                 return evaluate_again(agent_name, env_id, out, record, final_eval_episodes, log)
             log(f"{out}: finished already, skipped")
             return record
-    values = parse_overrides(overrides) if isinstance(overrides, list) else dict(overrides or {})
     cls = agent_class(agent_name)
     env, eval_env = gym.make(env_id), gym.make(env_id)
     ckpt = out / "checkpoint"
     if checkpoint_exists(ckpt):
         agent: Agent = cls.load(ckpt, env)
+        if agent.num_timesteps > steps:
+            raise ValueError(
+                f"{out}: its checkpoint is at step {agent.num_timesteps}, past the {steps} steps "
+                "asked for; a job's budget cannot shrink (use its eval.csv rows up to that step, "
+                "or another --out)"
+            )
         for name, after_checkpoint in LOGS.items():
             truncate_log(out / name, agent.num_timesteps - after_checkpoint)
         log(f"{out}: resumed at step {agent.num_timesteps}")

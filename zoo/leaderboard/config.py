@@ -23,11 +23,11 @@ from typing import Any
 from hwm_agents.common.config import ConfigError, for_task, from_dict, load_yaml, task_sections
 from hwm_agents.sb3.config import configs_root
 from hwm_envs import ENV_IDS
+from hwm_zoo.job_identity import job_mismatch
 
 TASKS: tuple[str, ...] = tuple(task for task, _ in ENV_IDS.values())
 ENV_ID_OF: dict[str, str] = {task: env_id for env_id, (task, _) in ENV_IDS.items()}
 BAR_OF: dict[str, float] = {task: bar for task, bar in ENV_IDS.values()}
-RUNTIME_KEYS = ("threads", "device")  # may differ between the runs of one job folder
 PER_ENTRY_KEYS = (
     "steps",
     "eval_every",
@@ -358,12 +358,6 @@ class Job:
         return finished and (not self.video or (self.folder / "eval.mp4").is_file())
 
 
-def _comparable(overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """Overrides as JSON would store them, without the runtime keys that may change."""
-    plain = json.loads(json.dumps(dict(overrides), sort_keys=True))
-    return {k: v for k, v in plain.items() if k not in RUNTIME_KEYS}
-
-
 def job_overrides(preset: Preset, entry: Entry, task: str) -> dict[str, Any]:
     """The entry's settings for `task` with the preset's overrides, validated at each layer so
     that an error names the file (and key) it comes from."""
@@ -414,15 +408,10 @@ def plan_jobs(preset: Preset, out: str | Path) -> list[Job]:
                     video=preset.video,
                 )
                 record = job.record()
-                if record is not None and (
-                    record.get("agent") != job.agent
-                    or record.get("env_id") != job.env_id
-                    or _comparable(record.get("overrides", {})) != _comparable(overrides)
-                ):
+                wrong = record and job_mismatch(record, job.agent, job.env_id, seed, overrides)
+                if wrong:
                     raise LeaderboardError(
-                        f"{job.folder} holds a run of {record.get('agent')} on "
-                        f"{record.get('env_id')} with overrides {record.get('overrides')}, not "
-                        f"this job's {overrides}; remove the folder or choose another --out"
+                        f"{job.folder}: {wrong}; remove the folder or choose another --out"
                     )
                 jobs.append(job)
     return jobs
