@@ -213,7 +213,9 @@ def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
     record = json.loads((root / "stand" / "policy.json").read_text())
     assert record["tensors"] == "policy.safetensors"
     assert record["meta"]["hidden"] == [32, 32] and record["meta"]["training"]["steps"] >= 512
+    from hwm_agents.common.checkpoint import CheckpointError
     from hwm_agents.experts import load_expert
+    from hwm_agents.experts.train import publish_expert
 
     assert load_expert("stand", root=root).layers[0][0].shape == (32, 49)
     # a finished run resumed again republishes nothing: the card's recorded evaluation stays
@@ -226,6 +228,19 @@ def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
     assert "evaluation" in json.loads(card)["meta"]
     assert main([*common, "--steps", "1024", "--resume"]) == 0
     assert (root / "stand" / "policy.json").read_text() == card
+    # publishing one expert checks the others first: a modified file is not re-blessed
+    manifest = (root / "manifest.json").read_text()
+    walk_card = root / "walk" / "card.json"
+    original = walk_card.read_text()
+    walk_card.write_text(original.replace("walk", "stroll", 1))
+    with pytest.raises(CheckpointError, match=r"walk/card\.json"):
+        publish_expert("stand", run, root=root)
+    assert (root / "manifest.json").read_text() == manifest
+    walk_card.write_text(original)
+    # a name the library lacks is refused before training, unless it is not to be published
+    config = root / "stand" / "train.yaml"
+    assert main(["train-expert", "stand2", "--config", str(config), "--run-dir", str(run)]) == 2
+    assert "no expert 'stand2' to publish into" in capsys.readouterr().err
     assert main(["train-expert", "stand", "--set", "nosuch=1", "--run-dir", str(run)]) == 2
     # a changed evaluation: --reset-best makes the next evaluation the best, whatever it scores
     assert main([*common, "--steps", "1536", "--reset-best", "--no-publish"]) == 2

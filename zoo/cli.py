@@ -197,10 +197,18 @@ def _add_train_expert(sub: argparse._SubParsersAction) -> None:
 def _train_expert(args: argparse.Namespace) -> int:
     from hwm_agents.common.checkpoint import RunLockedError
     from hwm_agents.common.config import ConfigError
+    from hwm_agents.experts.library import CARD_FILE, library_root
     from hwm_agents.experts.train import recipe_path, train_expert
 
     if args.config is None and not recipe_path(args.name).is_file():
         print(f"hwm-zoo train-expert: error: no recipe {recipe_path(args.name)}", file=sys.stderr)
+        return 2
+    if not args.no_publish and not (library_root() / args.name / CARD_FILE).is_file():
+        print(
+            f"hwm-zoo train-expert: error: the library has no expert {args.name!r} to publish "
+            "into (its folder needs a card.json); --no-publish trains it into the run folder only",
+            file=sys.stderr,
+        )
         return 2
     if args.steps is not None and args.steps < 1:
         print("hwm-zoo train-expert: error: --steps must be >= 1", file=sys.stderr)

@@ -134,4 +134,4 @@ def record_evaluation(rows: list[dict[str, Any]], root: str | Path | None = None
             ],
         }
         save_checkpoint(path, tensors, meta)
-    write_manifest(root)
+    write_manifest(root, {row["expert"] for row in rows})

@@ -55,16 +55,24 @@ def library_cards() -> tuple[ExpertCard, ...]:
     return tuple(cards)
 
 
-def write_manifest(root: str | Path | None = None) -> Path:
-    """Rewrite `manifest.json` with the sha256 of every file of every expert folder."""
+def write_manifest(root: str | Path | None = None, experts: Iterable[str] | None = None) -> Path:
+    """Rewrite `manifest.json` with the sha256 of the files of the expert folders `experts`
+    (None: all of them). The other experts' files are first checked against the manifest, so
+    that publishing one expert cannot bless a modified file of another."""
     from hwm_agents.common.checkpoint import atomic_write_text, sha256_file
 
     root = Path(root) if root is not None else library_root()
-    entries = {
-        str(path.relative_to(root)): sha256_file(path)
-        for path in sorted(root.glob("*/*"))
-        if path.is_file() and not path.name.startswith(".")
-    }
+    rewrite = None if experts is None else set(experts)
+    names = [
+        str(p.relative_to(root))
+        for p in sorted(root.glob("*/*"))
+        if p.is_file() and not p.name.startswith(".")
+    ]
+    kept = {n for n in names if rewrite is not None and Path(n).parts[0] not in rewrite}
+    for name in sorted(kept):
+        _verify(root, name)
+    recorded = json.loads((root / MANIFEST).read_text())["sha256"] if kept else {}
+    entries = {n: recorded[n] if n in kept else sha256_file(root / n) for n in names}
     manifest = root / MANIFEST
     atomic_write_text(manifest, json.dumps({"sha256": entries}, indent=1, sort_keys=True) + "\n")
     return manifest

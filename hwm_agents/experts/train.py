@@ -489,13 +489,13 @@ def publish_expert(name: str, run: str | Path, root: str | Path | None = None) -
     load_checkpoint(run / "best")  # verifies the digest before anything is copied
     published = root / name / f"{POLICY}.safetensors"
     if published.exists() and sha256_file(published) == sha256_file(run / "best.safetensors"):
-        return write_manifest(root)
+        return write_manifest(root, [name])
     for suffix in (".safetensors", ".json"):
         tmp = root / name / f".{POLICY}{suffix}.tmp"
         shutil.copyfile(run / f"best{suffix}", tmp)
         os.replace(tmp, root / name / f"{POLICY}{suffix}")
     _rename_tensor_file(root / name / f"{POLICY}.json")
-    return write_manifest(root)
+    return write_manifest(root, [name])
 
 
 def _rename_tensor_file(json_path: Path) -> None:
