@@ -286,6 +286,23 @@ def test_check_box_env_refuses_unsupported_spaces():
         check_box_env(gym.make("CartPole-v1"))
 
 
+@pytest.mark.parametrize("agent_name", ["tdmpc2", "dreamerv3", "ppo", "sac"])
+def test_every_agent_refuses_a_wrong_or_non_finite_observation(agent_name):
+    """Planning zeroes NaNs and the RSSM filters them into a plausible-looking action: every
+    agent checks the observation first (`check_observation`)."""
+    from hwm_agents.registry import agent_class
+
+    small = {
+        "tdmpc2": {"model_size": "1M", "mlp_dim": 32, "latent_dim": 16, "enc_dim": 16},
+        "dreamerv3": {"preset": "tiny"},
+    }
+    agent = agent_class(agent_name)(gym.make("Pendulum-v1"), **small.get(agent_name, {}))
+    assert agent.act(np.zeros(3)).shape == (1,)
+    for obs, message in [(np.zeros(4), r"obs has shape \(4,\)"), ([0.0, np.nan, 1.0], "NaN")]:
+        with pytest.raises(ValueError, match=message):
+            agent.act(obs)
+
+
 def test_run_episodes_counts_returns_lengths_and_successes():
     env = gym.make("Pendulum-v1", max_episode_steps=20)
     result = run_episodes(env, lambda obs: np.zeros(1, np.float32), 3, seed=5)

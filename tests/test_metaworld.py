@@ -338,6 +338,20 @@ def test_plan_alone_acts_with_the_plan_weights_as_the_agent_fuses_them_at_alpha_
         PlanPolicy(stand(), {"planner": "uniform"})
 
 
+def test_act_refuses_a_wrong_observation_before_the_plan_moves():
+    agent = agent_on(gym.make("HWM-Door-v0"))
+    obs, _ = agent.env.reset(seed=0)
+    agent.act(obs)
+    runner = agent._acting_guide.runner
+    before = (runner.index, runner.steps_in_step)
+    for bad, message in [(np.zeros(len(obs) + 7), "obs has shape"), (obs * np.nan, "NaN")]:
+        with pytest.raises(ValueError, match=message):
+            agent.act(bad)
+    assert (runner.index, runner.steps_in_step) == before
+    with pytest.raises(ValueError, match="obs has shape"):
+        PlanPolicy(stand(), MetaWorldConfig(planner="uniform")).act(np.zeros(56))
+
+
 @pytest.mark.parametrize("seed_noise", [0.0, 0.05])
 def test_steps_log_records_weights_and_plan_step(tmp_path, seed_noise):
     """In the seed phase the action is a_ref + noise: ‖a − a_ref‖ is 0 without noise (a_ref, a

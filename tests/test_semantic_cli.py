@@ -43,6 +43,9 @@ def test_plan_evaluate_acts_the_plan_out_with_the_experts(
     with pytest.raises(SystemExit):
         main(["plan", "stand still", "--evaluate", "1"])  # --task all has no env
     assert "needs N >= 1 and one --task" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([*args, "--seed", "-1"])  # refused before the episodes, not by gymnasium
+    assert "--seed must be >= 0, got -1" in capsys.readouterr().err
 
 
 def test_http_backend_falls_back_when_the_server_is_down(

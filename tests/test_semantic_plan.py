@@ -115,6 +115,10 @@ def test_softmax_is_the_papers_formula() -> None:
     for bad in (0.0, -1.0, math.inf):
         with pytest.raises(ValueError, match="temperature"):
             softmax_weights(["a"], [1.0], temperature=bad)
+    with pytest.raises(ValueError, match="at least one name"):
+        softmax_weights([], [])
+    with pytest.raises(ValueError, match="one finite score per name"):
+        softmax_weights(["a", "b"], [1.0, math.nan])
 
 
 def test_input_checks() -> None:

@@ -131,6 +131,29 @@ def test_mppi_stays_in_bounds_and_optimizes_a_known_objective():
     torch.testing.assert_close(agent.plan(obs, deterministic=True), action)
 
 
+@pytest.mark.parametrize(
+    ("bad", "message"),
+    [
+        ({"model_size": "2M"}, "model_size must be one of"),
+        ({"planning": "gpu"}, "planning must be one of"),
+        ({"temperature": -1.0}, "temperature must be a finite number > 0"),
+        ({"lr": float("nan")}, "lr must be a finite number > 0"),
+        ({"min_std": 5.0}, r"min_std \(5.0\) must be below max_std"),
+        ({"vmin": 10.0}, "vmin"),
+        ({"entropy_coef": -1e-4}, "entropy_coef must be a finite number >= 0"),
+        ({"dropout": 1.0}, r"dropout must be in \[0, 1\)"),
+        ({"rho": 0.0}, r"rho must be in \(0, 1\]"),
+        ({"discount_max": 1.0}, "must lie in"),
+        ({"num_pi_trajs": -3}, "num_pi_trajs must be >= 0"),
+        ({"pretrain_updates": -5}, "pretrain_updates must be >= 0"),
+        ({"seed_steps": 0}, "seed_steps must be >= 1"),
+    ],
+)
+def test_config_refuses_values_the_agent_cannot_use(bad, message):
+    with pytest.raises(ValueError, match=message):
+        TDMPC2Config(**bad)
+
+
 def test_plan_pessimism_scores_by_the_ensembles_mean_minus_its_spread():
     with pytest.raises(ValueError, match="plan_pessimism"):
         TDMPC2Config(plan_pessimism=-1.0)

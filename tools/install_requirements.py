@@ -89,13 +89,20 @@ def main() -> int:
             capture_output=True,
             text=True,
         ).stdout
+        if args.dry_run:
+            print(frozen_constraints(freeze), end="")
+            return 0
         CONSTRAINTS.write_text(frozen_constraints(freeze))
         print(f"wrote {CONSTRAINTS}")
         return 0
+    extras = {e for e in args.extras.split(",") if e}
     try:
-        normal, no_deps = requirements({e for e in args.extras.split(",") if e})
+        known = set(importlib.metadata.metadata("hwm").get_all("Provides-Extra") or [])
+        normal, no_deps = requirements(extras)
     except importlib.metadata.PackageNotFoundError:
         sys.exit("hwm is not installed; run `pip install --no-deps -e .` first")
+    if extras - known:
+        parser.error(f"unknown extras {sorted(extras - known)}; hwm has {sorted(known)}")
     pip = [sys.executable, "-m", "pip", "install"]
     if not args.latest:
         if not CONSTRAINTS.is_file():

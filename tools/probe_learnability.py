@@ -98,6 +98,11 @@ def main() -> None:
     parser.add_argument("--out", default="runs/probe_stand")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    for flag in ("steps", "envs", "n_steps", "batch_size", "epochs", "eval_every"):
+        if getattr(args, flag) < 1:
+            parser.error(f"--{flag.replace('_', '-')} must be >= 1, got {getattr(args, flag)}")
+    if os.path.exists(os.path.join(args.out, "curve.json")):
+        parser.error(f"{args.out} holds a probe's curve.json already; choose another --out")
     os.makedirs(args.out, exist_ok=True)
     venv = VecMonitor(SubprocVecEnv([make(args.action_scale, True, args.posture)] * args.envs))
     model = PPO(

@@ -28,6 +28,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=10)
     args = parser.parse_args()
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
     reach = load_expert("reach")
     env = MixedGoals(gym.make("HWM-Reach-v0"), 1.0)
     layout = env.unwrapped.obs_layout

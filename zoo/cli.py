@@ -91,6 +91,8 @@ def _plan(args: argparse.Namespace) -> int:
         )
     if args.evaluate is not None and (args.evaluate < 1 or args.task == "all"):
         args.parser.error("--evaluate needs N >= 1 and one --task (whose env it runs)")
+    if args.seed < 0:
+        args.parser.error(f"--seed must be >= 0, got {args.seed}")
     policy = None
     try:
         planner = make_planner(args.backend, **options)

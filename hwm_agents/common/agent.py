@@ -47,6 +47,17 @@ def check_box_env(env: gym.Env) -> tuple[int, int]:
     return int(obs_space.shape[0]), int(act_space.shape[0])
 
 
+def check_observation(obs: Any, obs_dim: int) -> np.ndarray:
+    """`obs` as a float32 vector, refused with a clear error unless it has shape (obs_dim,) and
+    is finite: planning and filtering would turn a NaN into a plausible-looking action."""
+    x = np.asarray(obs, dtype=np.float32)
+    if x.shape != (obs_dim,):
+        raise ValueError(f"obs has shape {x.shape}; this agent takes ({obs_dim},)")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("obs contains NaN or inf")
+    return x
+
+
 class ActionRescaler:
     """Agents act in [-1, 1]^A; this maps to and from the env's Box bounds."""
 

@@ -40,6 +40,7 @@ import torch.nn.functional as F
 from hwm_agents.common.agent import (
     ActionRescaler,
     check_box_env,
+    check_observation,
     read_agent_checkpoint,
 )
 from hwm_agents.common.buffer import EpisodeReplayBuffer, SequenceBatch
@@ -150,9 +151,7 @@ class DreamerV3(ReplayAgent):
         self, obs: np.ndarray, state: tuple[torch.Tensor, ...] | None, deterministic: bool
     ) -> tuple[np.ndarray, tuple[torch.Tensor, ...]]:
         """Filter one observation into the recurrent state (h, z, last action) and act on it."""
-        x = torch.as_tensor(np.asarray(obs, np.float32), device=self.device)
-        if x.shape != (self.obs_dim,):
-            raise ValueError(f"obs has shape {tuple(x.shape)}; this agent takes ({self.obs_dim},)")
+        x = torch.as_tensor(check_observation(obs, self.obs_dim), device=self.device)
         m = self.model
         with self._autocast():
             if state is None:

@@ -48,6 +48,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from hwm_agents.common.agent import check_observation
 from hwm_agents.common.checkpoint import load_optimizer_state, optimizer_state
 from hwm_agents.common.config import from_dict, to_dict
 from hwm_agents.common.logging import CSVLogger
@@ -278,7 +279,8 @@ class MetaWorldAgent(TDMPC2):
     def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         if self._acting_guide is None:
             self._acting_guide = self._make_guide(self.env)
-        ref = self.fuse(self._acting_guide, np.asarray(obs, np.float32))
+        obs = check_observation(obs, self.obs_dim)  # before the plan runner moves on it
+        ref = self.fuse(self._acting_guide, obs)
         return self.rescaler.to_env(self._guided_action(obs, ref, deterministic))
 
     def reset(self) -> None:

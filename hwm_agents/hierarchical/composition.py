@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from hwm_agents.common.agent import ActionRescaler
+from hwm_agents.common.agent import ActionRescaler, check_observation
 from hwm_agents.common.evaluation import EvalResult, run_episodes
 from hwm_agents.experts.policy import ExpertPolicy
 from hwm_agents.hierarchical.config import MetaWorldConfig
@@ -76,7 +76,8 @@ class PlanPolicy:
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The plan step's weighted expert action, in the env's action units."""
-        w, actions, stds = self.guide.step(np.asarray(obs, np.float32))
+        obs = check_observation(obs, self.env.observation_space.shape[0])
+        w, actions, stds = self.guide.step(obs)
         return self.rescaler.to_env(fused_action(torch.from_numpy(w), actions, stds))
 
     def evaluate(self, episodes: int = 10, seed: int = 0) -> EvalResult:

@@ -41,6 +41,7 @@ from hwm_agents.common.agent import (
     Callback,
     TrainEvent,
     check_box_env,
+    check_observation,
     check_total_steps,
     read_agent_checkpoint,
 )
@@ -207,11 +208,7 @@ class SB3Agent(Agent):
     def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         """SB3's `predict` on the normalized observation; the action is in the env's units
         (PPO's Gaussian sample clipped to the bounds, SAC's squashed sample rescaled)."""
-        x = np.asarray(obs, dtype=np.float32)
-        if x.shape != (self.obs_dim,):
-            raise ValueError(f"obs has shape {x.shape}; this agent takes ({self.obs_dim},)")
-        if not np.all(np.isfinite(x)):
-            raise ValueError("obs contains NaN or inf")
+        x = check_observation(obs, self.obs_dim)
         if self.normalizer is not None:
             x = self.normalizer.normalize_obs(x).astype(np.float32)
         action, _ = self.model.predict(x, deterministic=deterministic)

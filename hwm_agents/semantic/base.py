@@ -61,6 +61,8 @@ def softmax_weights(
     names: Sequence[str], scores: Sequence[float], temperature: float = TAU
 ) -> dict[str, float]:
     """softmax(scores / temperature) as {name: weight}, computed stably in float64."""
+    if not names:
+        raise ValueError("need at least one name to weigh")
     s = np.asarray(scores, dtype=np.float64) / check_temperature(temperature)
     if s.shape != (len(names),) or not np.all(np.isfinite(s)):
         raise ValueError(f"need one finite score per name, got {list(scores)} for {list(names)}")

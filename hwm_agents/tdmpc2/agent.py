@@ -22,6 +22,7 @@ import torch.nn.functional as F
 from hwm_agents.common.agent import (
     ActionRescaler,
     check_box_env,
+    check_observation,
     read_agent_checkpoint,
 )
 from hwm_agents.common.buffer import EpisodeReplayBuffer
@@ -287,9 +288,7 @@ class TDMPC2(ReplayAgent):
     @torch.no_grad()
     def act_normalized(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         """An action in [-1, 1]^A (the agent's own units)."""
-        x = torch.as_tensor(np.asarray(obs, np.float32), device=self.device)
-        if x.shape != (self.obs_dim,):
-            raise ValueError(f"obs has shape {tuple(x.shape)}; this agent takes ({self.obs_dim},)")
+        x = torch.as_tensor(check_observation(obs, self.obs_dim), device=self.device)
         act = self.plan if self.cfg.mpc else self.policy_action
         action = act(x, deterministic)
         return action.float().cpu().numpy()

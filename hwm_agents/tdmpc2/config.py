@@ -7,6 +7,7 @@ from the episode length, and MPPI iterations from the action dimension (+2 when 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -88,6 +89,44 @@ class TDMPC2Config:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        for key, choices in (("model_size", MODEL_SIZES), ("planning", PLANNING_PRESETS)):
+            value = getattr(self, key)
+            if value not in choices:
+                raise ValueError(f"{key} must be one of {list(choices)}, got {value!r}")
+        for key in ("lr", "grad_clip_norm", "temperature", "min_std", "enc_lr_scale"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{key} must be a finite number > 0, got {value}")
+        for key in (
+            "consistency_coef",
+            "reward_coef",
+            "value_coef",
+            "termination_coef",
+            "entropy_coef",
+        ):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{key} must be a finite number >= 0, got {value}")
+        for low, high in (
+            ("min_std", "max_std"),
+            ("vmin", "vmax"),
+            ("log_std_min", "log_std_max"),
+            ("discount_min", "discount_max"),
+        ):
+            if not getattr(self, low) < getattr(self, high):
+                raise ValueError(
+                    f"{low} ({getattr(self, low)}) must be below {high} ({getattr(self, high)})"
+                )
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+        if not 0.0 < self.rho <= 1.0:
+            raise ValueError(f"rho must be in (0, 1], got {self.rho}")
+        if not (self.discount_min > 0.0 and self.discount_max < 1.0):
+            raise ValueError("discount_min and discount_max must lie in (0, 1)")
+        for key in ("num_pi_trajs", "pretrain_updates"):
+            value = getattr(self, key)
+            if value is not None and value < 0:
+                raise ValueError(f"{key} must be >= 0, got {value}")
         positive = ("simnorm_dim", "num_bins", "batch_size", "horizon", "buffer_size", "utd")
         for key in positive:
             if getattr(self, key) < 1:
@@ -101,6 +140,7 @@ class TDMPC2Config:
             "iterations",
             "num_samples",
             "num_elites",
+            "seed_steps",
             "threads",
         ):
             value = getattr(self, key)
