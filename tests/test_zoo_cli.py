@@ -248,13 +248,23 @@ def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
     assert "best evaluation reset" in capsys.readouterr().out
     best = json.loads((run / "best.json").read_text())["meta"]["training"]["steps"]
     assert best == 1536
+    # an earlier run's curve and best policy without its train_state: a fresh start is refused
+    orphan = tmp_path / "orphan"
+    shutil.copytree(run, orphan, ignore=shutil.ignore_patterns("train_state.*"))
+    files = {p.name: p.read_bytes() for p in orphan.iterdir()}
+    assert main([*common[:2], "--run-dir", str(orphan), *common[4:], "--no-publish"]) == 2
+    assert "no train_state to resume" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in orphan.iterdir()} == files
 
 
-def test_experts_command_prints_the_table(capsys):
-    if not (library_root() / "stand" / "policy.json").is_file():
-        pytest.skip("no trained expert")
+def test_experts_command_prints_the_table(tmp_path, capsys):
     assert main(["experts", "stand", "--episodes", "1", "--own-task-only"]) == 0
     out = capsys.readouterr().out
     assert "| stand | HWM-Stand-v0 (own task) |" in out
     assert main(["experts", "fly"]) == 2
     assert main(["experts", "--episodes", "0"]) == 2
+    # refused before evaluating: a --json with no folder, a --record that would thin the cards
+    assert main(["experts", "stand", "--json", str(tmp_path / "no" / "rows.json")]) == 2
+    assert "no folder for --json" in capsys.readouterr().err
+    assert main(["experts", "stand", "--record", "--own-task-only"]) == 2
+    assert "--record needs every task" in capsys.readouterr().err

@@ -12,6 +12,7 @@ import sys
 import warnings
 from collections.abc import Callable, Sequence
 from importlib.resources import files
+from pathlib import Path
 from typing import Any
 
 Handler = Callable[[argparse.Namespace], int]
@@ -263,6 +264,15 @@ def _experts(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         print("hwm-zoo experts: error: --episodes must be >= 1", file=sys.stderr)
+        return 2
+    if args.json and not Path(args.json).resolve().parent.is_dir():
+        print(f"hwm-zoo experts: error: no folder for --json {args.json}", file=sys.stderr)
+        return 2
+    if args.record and args.own_task_only:  # the card's cross-task table would lose its rows
+        print(
+            "hwm-zoo experts: error: --record needs every task, not --own-task-only",
+            file=sys.stderr,
+        )
         return 2
     try:
         rows = evaluate_library(

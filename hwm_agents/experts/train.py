@@ -379,6 +379,12 @@ def _train_expert(
         raise FileExistsError(
             f"{run} already holds a run; pass --resume to continue it or --run-dir to start another"
         )
+    leftovers = [f for f in ("curve.csv", "best.safetensors") if (run / f).exists()]
+    if leftovers and not checkpoint_exists(state_path):  # a fresh start would mix two runs
+        raise FileExistsError(
+            f"{run} holds {', '.join(leftovers)} of an earlier run but no train_state to resume "
+            "it from; choose another --run-dir or remove them"
+        )
     run.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
     venv = VecNormalize(
