@@ -70,8 +70,11 @@ class HWMEnv(MujocoEnv):
             )
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if not reset_noise_scale >= 0:
-            raise ValueError(f"reset_noise_scale must be >= 0, got {reset_noise_scale}")
+        if not 0 <= reset_noise_scale < math.inf:
+            raise ValueError(f"reset_noise_scale must be finite and >= 0, got {reset_noise_scale}")
+        for label, size in (("width", width), ("height", height)):
+            if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+                raise ValueError(f"{label} must be a positive int, got {size!r}")
         self.task = task
         self.instruction_mode = instruction_mode
         self.reset_noise_scale = float(reset_noise_scale)

@@ -117,6 +117,11 @@ def test_unknown_keyword_arguments_raise_type_error():
         gym.make("HWM-Walk-v0", instruction_mode="random")
     with pytest.raises(ValueError, match="render_mode"):
         gym.make("HWM-Walk-v0", render_mode="human")
+    for noise in (-0.1, np.inf, np.nan):
+        with pytest.raises(ValueError, match="reset_noise_scale must be finite"):
+            gym.make("HWM-Walk-v0", reset_noise_scale=noise)
+    with pytest.raises(ValueError, match="width must be a positive int"):
+        gym.make("HWM-Walk-v0", width=0)
 
 
 def test_physics_blow_up_ends_the_episode_with_a_finite_observation():

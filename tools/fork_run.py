@@ -57,6 +57,8 @@ def fork(
     refused = sorted(set(changes) - FORKABLE)
     if refused:
         raise ValueError(f"cannot fork with {refused} changed; forkable: {sorted(FORKABLE)}")
+    if target.exists() and not target.is_dir():
+        raise NotADirectoryError(f"{target} is a file, not a folder for the fork")
     if target.exists() and any(target.iterdir()):
         raise FileExistsError(f"{target} is not empty: a fork never overwrites a job")
     ckpt = checkpoint if checkpoint is not None else source / "checkpoint"
