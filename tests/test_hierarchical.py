@@ -71,6 +71,17 @@ def test_fusion_rejects_bad_inputs() -> None:
         reference_action(w, torch.zeros(2, 4, 5))
     with pytest.raises(ValueError, match="stds"):
         precision_fusion(w, torch.zeros(3, 2), torch.zeros(3, 2))
+    rows = torch.full((2, 3), 1 / 3)  # two weight rows against four batches: no broadcast
+    with pytest.raises(ValueError, match="do not broadcast"):
+        reference_action(rows, torch.zeros(4, 3, 5))
+    with pytest.raises(ValueError, match="do not broadcast"):
+        precision_fusion(rows, torch.zeros(4, 3, 5), torch.ones(4, 3, 5))
+    actions = torch.zeros(3, 5)
+    actions[1, 2] = math.nan
+    with pytest.raises(ValueError, match="expert_actions holds NaN"):
+        reference_action(w, actions)
+    with pytest.raises(ValueError, match="means holds NaN"):
+        precision_fusion(w, actions, torch.ones(3, 5))
     with pytest.raises(TypeError, match="float"):
         fuse_weights(torch.tensor([1, 0, 0]), p)
 

@@ -51,14 +51,29 @@ def _tensor(x: ArrayLike, what: str) -> torch.Tensor:
     return t
 
 
+def _check_batch_dims(w: torch.Tensor, per_expert: torch.Tensor, what: str) -> None:
+    """Weights (..., N) must broadcast against per-expert values (..., N, A)."""
+    try:
+        torch.broadcast_shapes(w.shape[:-1], per_expert.shape[:-2])
+    except RuntimeError:
+        raise ValueError(
+            f"weights {tuple(w.shape)} and {what} {tuple(per_expert.shape)} have "
+            "batch dims that do not broadcast"
+        ) from None
+
+
+def _check_finite(t: torch.Tensor, what: str) -> None:
+    if not bool(torch.isfinite(t.detach()).all()):
+        raise ValueError(f"{what} holds NaN or inf")
+
+
 def check_distribution_rows(
     weights: torch.Tensor, what: str, tolerance: float = DISTRIBUTION_TOLERANCE
 ) -> None:
     """Raise unless every row (last dim) of `weights` is finite, >= 0 and sums to 1."""
     with torch.no_grad():
         w = weights.detach()
-        if not bool(torch.isfinite(w).all()):
-            raise ValueError(f"{what} holds NaN or inf")
+        _check_finite(w, what)
         if bool((w < -tolerance).any()):
             raise ValueError(f"{what} holds negative weights (min {w.min().item():.3g})")
         error = (w.sum(-1) - 1.0).abs().max().item()
@@ -113,15 +128,10 @@ def reference_action(
             f"weights name {w.shape[-1]} experts but expert_actions has "
             f"{a.shape[-2]} (shape {tuple(a.shape)}; expected (..., N, A))"
         )
-    try:
-        torch.broadcast_shapes(w.shape[:-1], a.shape[:-2])
-    except RuntimeError:
-        raise ValueError(
-            f"weights {tuple(w.shape)} and expert_actions {tuple(a.shape)} have "
-            "batch dims that do not broadcast"
-        ) from None
+    _check_batch_dims(w, a, "expert_actions")
     if check:
         check_distribution_rows(w, "weights")
+        _check_finite(a, "expert_actions")
     dtype = torch.promote_types(w.dtype, a.dtype)
     return (w.to(dtype).unsqueeze(-1) * a.to(dtype)).sum(-2)
 
@@ -146,8 +156,10 @@ def precision_fusion(
         )
     if w.shape[-1] != mu.shape[-2]:
         raise ValueError(f"weights name {w.shape[-1]} experts but means has {mu.shape[-2]}")
+    _check_batch_dims(w, mu, "means")
     if check:
         check_distribution_rows(w, "weights")
+        _check_finite(mu, "means")
         if not bool((sigma.detach() > 0).all()) or not bool(torch.isfinite(sigma.detach()).all()):
             raise ValueError(
                 "stds must be finite and > 0 (an expert with std 0 has infinite "
