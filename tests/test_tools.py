@@ -273,6 +273,16 @@ def test_fork_continues_a_job_from_an_earlier_checkpoint_under_changed_settings(
         tool.fork(source, target, {"lr": 1e-4})  # the optimizers keep the checkpoint's
     with pytest.raises(ValueError, match="nothing to change"):
         tool.fork(source, target, {})
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(NotADirectoryError):
+        tool.fork(source, tmp_path / "a_file", {"plan_pessimism": 1.0})
+    anonymous = tmp_path / "anonymous"  # a record without its agent
+    shutil.copytree(source, anonymous)
+    record = json.loads((anonymous / "result.json").read_text())
+    del record["agent"]
+    (anonymous / "result.json").write_text(json.dumps(record))
+    with pytest.raises(ValueError, match=r"lacks \['agent'\]"):
+        tool.fork(anonymous, target, {"plan_pessimism": 1.0})
     assert not target.exists()  # refused before writing anything
 
     info = tool.fork(source, target, {"plan_pessimism": 1.0}, early / "checkpoint")

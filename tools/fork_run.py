@@ -65,6 +65,9 @@ def fork(
     if not checkpoint_exists(ckpt):
         raise FileNotFoundError(f"no checkpoint at {ckpt}")
     record = json.loads(record_path.read_text())
+    missing = sorted({"agent", "env_id", "config"} - set(record))
+    if missing:
+        raise ValueError(f"{record_path} lacks {missing}: not a training job's record")
     env = gym.make(record["env_id"])
     cls = agent_class(record["agent"])
     agent = cls.load(ckpt, env)  # checks the sha256
@@ -129,7 +132,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     try:
         info = fork(args.source, args.target, parse_overrides(args.set), args.checkpoint)
-    except (ConfigError, ValueError, FileNotFoundError, FileExistsError) as error:
+    except (ConfigError, ValueError, OSError) as error:  # OSError: missing, existing, not a folder
         parser.error(str(error))
     print(json.dumps(info, indent=1))
 
