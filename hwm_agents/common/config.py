@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import types
 import typing
 from collections.abc import Iterable, Mapping
@@ -78,6 +79,18 @@ def _coerce(key: str, value: Any, annotation: Any) -> Any:
             raise ConfigError(f"config key {key!r}: expected a string, got {value!r}")
         return value
     raise ConfigError(f"config key {key!r}: unsupported field type {annotation}")
+
+
+def check_numbers(
+    config: Any, positive: Iterable[str] = (), nonnegative: Iterable[str] = ()
+) -> None:
+    """Raise unless each `positive` field of `config` is a finite number > 0 and each
+    `nonnegative` one a finite number >= 0 (a config's __post_init__ calls it)."""
+    for keys, low, bound in ((positive, 0.0, "> 0"), (nonnegative, None, ">= 0")):
+        for key in keys:
+            value = getattr(config, key)
+            if not (math.isfinite(value) and (value > 0 if low is not None else value >= 0)):
+                raise ValueError(f"{key} must be a finite number {bound}, got {value}")
 
 
 def from_dict(cls: type[C], values: Mapping[str, Any], *, where: str = "") -> C:

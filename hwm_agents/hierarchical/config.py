@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+from hwm_agents.common.config import check_numbers
 from hwm_agents.hierarchical.fusion import ALPHA
 from hwm_agents.hierarchical.gate import ENTROPY_COEF
 from hwm_agents.hierarchical.plan_runner import STALL_STEPS
@@ -83,20 +84,17 @@ class MetaWorldConfig(TDMPC2Config):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for key in ("planner_temperature", "gate_lr"):
-            value = getattr(self, key)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{key} must be > 0, got {value}")
-        for key in (
-            "guidance_coef",
-            "gate_entropy_coef",
-            "expert_traj_std",
-            "seed_noise",
-            "mpc_ref_coef",
-        ):
-            value = getattr(self, key)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{key} must be >= 0, got {value}")
+        check_numbers(
+            self,
+            positive=("planner_temperature", "gate_lr"),
+            nonnegative=(
+                "guidance_coef",
+                "gate_entropy_coef",
+                "expert_traj_std",
+                "seed_noise",
+                "mpc_ref_coef",
+            ),
+        )
         radius = self.mpc_ref_radius
         if radius is not None and not (math.isfinite(radius) and radius > 0):
             raise ValueError(f"mpc_ref_radius must be > 0 (or None: off), got {radius}")

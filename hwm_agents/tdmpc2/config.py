@@ -7,9 +7,10 @@ from the episode length, and MPPI iterations from the action dimension (+2 when 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from typing import Literal
+
+from hwm_agents.common.config import check_numbers
 
 # enc_dim, mlp_dim, latent_dim, num_enc_layers, num_q (common/__init__.py MODEL_SIZE)
 MODEL_SIZES: dict[str, tuple[int, int, int, int, int]] = {
@@ -93,20 +94,17 @@ class TDMPC2Config:
             value = getattr(self, key)
             if value not in choices:
                 raise ValueError(f"{key} must be one of {list(choices)}, got {value!r}")
-        for key in ("lr", "grad_clip_norm", "temperature", "min_std", "enc_lr_scale"):
-            value = getattr(self, key)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{key} must be a finite number > 0, got {value}")
-        for key in (
-            "consistency_coef",
-            "reward_coef",
-            "value_coef",
-            "termination_coef",
-            "entropy_coef",
-        ):
-            value = getattr(self, key)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{key} must be a finite number >= 0, got {value}")
+        check_numbers(
+            self,
+            positive=("lr", "grad_clip_norm", "temperature", "min_std", "enc_lr_scale"),
+            nonnegative=(
+                "consistency_coef",
+                "reward_coef",
+                "value_coef",
+                "termination_coef",
+                "entropy_coef",
+            ),
+        )
         for low, high in (
             ("min_std", "max_std"),
             ("vmin", "vmax"),
