@@ -26,6 +26,8 @@ from hwm_agents.common.evaluation import run_episodes
 from hwm_agents.common.logging import CSVLogger
 from hwm_agents.common.math import RunningScale, TwoHot, soft_ce, symexp, symlog
 
+from helpers import SMALL_TDMPC2
+
 # --- checkpoints ------------------------------------------------------------------------------
 
 
@@ -292,10 +294,7 @@ def test_every_agent_refuses_a_wrong_or_non_finite_observation(agent_name):
     agent checks the observation first (`check_observation`)."""
     from hwm_agents.registry import agent_class
 
-    small = {
-        "tdmpc2": {"model_size": "1M", "mlp_dim": 32, "latent_dim": 16, "enc_dim": 16},
-        "dreamerv3": {"preset": "tiny"},
-    }
+    small = {"tdmpc2": SMALL_TDMPC2, "dreamerv3": {"preset": "tiny"}}
     agent = agent_class(agent_name)(gym.make("Pendulum-v1"), **small.get(agent_name, {}))
     assert agent.act(np.zeros(3)).shape == (1,)
     for obs, message in [(np.zeros(4), r"obs has shape \(4,\)"), ([0.0, np.nan, 1.0], "NaN")]:

@@ -251,10 +251,10 @@ def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
     # an earlier run's curve and best policy without its train_state: a fresh start is refused
     orphan = tmp_path / "orphan"
     shutil.copytree(run, orphan, ignore=shutil.ignore_patterns("train_state.*"))
-    files = {p.name: p.read_bytes() for p in orphan.iterdir()}
+    files = _contents(orphan)
     assert main([*common[:2], "--run-dir", str(orphan), *common[4:], "--no-publish"]) == 2
     assert "no train_state to resume" in capsys.readouterr().err
-    assert {p.name: p.read_bytes() for p in orphan.iterdir()} == files
+    assert _contents(orphan) == files
 
 
 def test_experts_command_prints_the_table(tmp_path, capsys):
