@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -17,7 +18,12 @@ TINY_TDMPC2 = set_args({**SMALL_TDMPC2, "batch_size": 32, "seed_steps": 100, "pr
 
 
 def _contents(folder):
-    return {p.name: p.read_bytes() for p in folder.iterdir() if p.suffix != ".lock"}
+    """Every file under `folder` (but run locks) by relative path: to check nothing changed."""
+    return {
+        p.relative_to(folder): p.read_bytes()
+        for p in folder.rglob("*")
+        if p.is_file() and p.suffix != ".lock"
+    }
 
 
 def _rows(path):
@@ -207,15 +213,30 @@ def test_train_expert_end_to_end(tmp_path, monkeypatch, capsys):
     assert len(_rows(run / "curve.csv")) == 1
     assert main([*common, "--steps", "512"]) == 2  # exists: needs --resume
     assert "--resume" in capsys.readouterr().err
+    # the shipped stand expert (892 over 5 episodes) is not replaced by a worse or other-judged run
+    shipped = _contents(root)
     assert main([*common, "--steps", "1024", "--resume"]) == 0
+    assert "stand: not published: " in capsys.readouterr().out
+    assert _contents(root) == shipped
     assert not list(temp.glob("SB3-*"))
     assert [int(r["steps"]) for r in _rows(run / "curve.csv")] == [512, 1024]
+    from hwm_agents.experts.train import PublishRefusedError, publish_expert
+
+    with pytest.raises(PublishRefusedError, match=r"episodes 5 vs 1"):
+        publish_expert("stand", run, root=root)
+    judged_alike = json.loads((root / "stand" / "policy.json").read_text())
+    judged_alike["meta"]["training_eval"]["episodes"] = 1
+    (root / "stand" / "policy.json").write_text(json.dumps(judged_alike))
+    with pytest.raises(PublishRefusedError, match=r"below the library's stand \(892\.1\)"):
+        publish_expert("stand", run, root=root)
+    (root / "stand" / "policy.json").write_bytes(shipped[Path("stand/policy.json")])
+    assert main([*common, "--steps", "1024", "--resume", "--force-publish"]) == 0
+    assert main([*common, "--force-publish", "--no-publish"]) == 2
     record = json.loads((root / "stand" / "policy.json").read_text())
     assert record["tensors"] == "policy.safetensors"
     assert record["meta"]["hidden"] == [32, 32] and record["meta"]["training"]["steps"] >= 512
     from hwm_agents.common.checkpoint import CheckpointError
     from hwm_agents.experts import load_expert
-    from hwm_agents.experts.train import publish_expert
 
     assert load_expert("stand", root=root).layers[0][0].shape == (32, 49)
     # a finished run resumed again republishes nothing: the card's recorded evaluation stays

@@ -172,7 +172,8 @@ def _add_train_expert(sub: argparse._SubParsersAction) -> None:
         help="train (or resume) a library expert from its YAML recipe",
         description="Train expert NAME with SB3 PPO from zoo/experts/NAME/train.yaml, with "
         "periodic checkpoints in --run-dir; at the step budget the best evaluated policy is "
-        "published to the library and the manifest rewritten.",
+        "published to the library and the manifest rewritten, unless the library's policy "
+        "scored higher on the same evaluation (--force-publish replaces it anyway).",
     )
     p.add_argument("name", help="expert name: a folder of zoo/experts (stand, walk, press, ...)")
     p.add_argument("--steps", type=int, help="total env steps (default: the recipe's)")
@@ -180,6 +181,12 @@ def _add_train_expert(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--run-dir", help="default: runs/experts/NAME")
     p.add_argument("--config", help="recipe YAML (default: zoo/experts/NAME/train.yaml)")
     p.add_argument("--no-publish", action="store_true", help="do not copy into the library")
+    p.add_argument(
+        "--force-publish",
+        action="store_true",
+        help="publish even when the library's policy scored higher on the same training "
+        "evaluation, or was judged on another one (by default it stays)",
+    )
     p.add_argument(
         "--reset-best",
         action="store_true",
@@ -216,6 +223,9 @@ def _train_expert(args: argparse.Namespace) -> int:
     if args.steps is not None and args.steps < 1:
         print("hwm-zoo train-expert: error: --steps must be >= 1", file=sys.stderr)
         return 2
+    if args.force_publish and args.no_publish:
+        print("hwm-zoo train-expert: error: --force-publish and --no-publish", file=sys.stderr)
+        return 2
     if args.reset_best and not args.resume:
         print("hwm-zoo train-expert: error: --reset-best needs --resume", file=sys.stderr)
         return 2
@@ -229,6 +239,7 @@ def _train_expert(args: argparse.Namespace) -> int:
             config=args.config,
             overrides=tuple(args.overrides),
             publish=not args.no_publish,
+            force_publish=args.force_publish,
             log=lambda row: print(row, flush=True),
         )
     except (ConfigError, FileExistsError, FileNotFoundError, ValueError, RunLockedError) as err:

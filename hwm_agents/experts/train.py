@@ -6,8 +6,11 @@ A run lives in `runs/experts/<name>/`: `train_state.*` (policy, optimizer, obser
 return statistics, step counter — our checkpoint format, no pickle), `curve.csv` (unshaped
 evaluation after every chunk), and `best.*` (the best evaluated policy in the library's format).
 When the run reaches its step budget the best policy is published to the library folder with its
-model card, and the manifest is rewritten. Resuming restores weights, optimizer and statistics;
-the env and sampling RNG streams restart, so a resumed run is not bit-identical to an unbroken one.
+model card, and the manifest is rewritten — unless the library's policy scored higher on the same
+training evaluation, or was judged on another one (`force=True` replaces it anyway), so that a
+trial run cannot replace a shipped expert with a worse one. Resuming restores weights, optimizer
+and statistics; the env and sampling RNG streams restart, so a resumed run is not bit-identical to
+an unbroken one.
 """
 
 from __future__ import annotations
@@ -345,8 +348,8 @@ def _restore(model: Any, venv: Any, tensors: dict, meta: dict) -> None:
 def train_expert(name: str, *, run_dir: str | Path | None = None, **options: Any) -> Path:
     """Train (or resume) expert `name`; returns the run folder. See the module docstring.
 
-    Options: steps, resume, reset_best, config, overrides, publish, log. The run folder is
-    locked while training: a second trainer on the same folder is refused.
+    Options: steps, resume, reset_best, config, overrides, publish, force_publish, log. The run
+    folder is locked while training: a second trainer on the same folder is refused.
     """
     run = Path(run_dir) if run_dir is not None else Path("runs") / "experts" / name
     with run_lock(run):
@@ -363,6 +366,7 @@ def _train_expert(
     config: str | Path | None = None,
     overrides: tuple[str, ...] = (),
     publish: bool = True,
+    force_publish: bool = False,
     log: Any = print,
 ) -> Path:
     from stable_baselines3 import PPO
@@ -461,7 +465,10 @@ def _train_expert(
     finally:
         venv.close()
     if publish:
-        publish_expert(name, run)
+        try:
+            publish_expert(name, run, force=force_publish)
+        except PublishRefusedError as err:
+            log(f"{name}: not published: {err}")
     return run
 
 
@@ -482,20 +489,57 @@ def _training_record(recipe: ExpertRecipe, model: Any, wall: float, result: Eval
     }
 
 
-def publish_expert(name: str, run: str | Path, root: str | Path | None = None) -> Path:
+class PublishRefusedError(ValueError):
+    """The library's policy is not known to be worse than the run's: it stays."""
+
+
+def _evaluation(meta: dict) -> tuple[dict[str, Any], float | None]:
+    """A policy record's training evaluation: (what it was judged on, its mean return)."""
+    judged = meta.get("training_eval", {})
+    setting = {k: judged.get(k) for k in ("episodes", "reward", "seed")}
+    setting |= {"env_id": meta.get("env_id"), "start_after": meta.get("start_after")}
+    return setting, judged.get("return_mean")
+
+
+def publish_expert(
+    name: str, run: str | Path, root: str | Path | None = None, force: bool = False
+) -> Path:
     """Copy the run's best policy into the library folder and rewrite the manifest.
 
-    A library policy with the same weights is left as it is: its card may carry the recorded
-    cross-task evaluation (`hwm-zoo experts --record`), which the run's copy does not.
+    Raises PublishRefusedError, changing nothing, when the library's policy scored higher on the
+    same training evaluation or was judged on another one, unless `force`. A library policy with
+    the same weights is left as it is: its card may carry the recorded cross-task evaluation
+    (`hwm-zoo experts --record`), which the run's copy does not.
     """
     run = Path(run)
     root = Path(root) if root is not None else library_root()
     if not checkpoint_exists(run / "best"):
         raise FileNotFoundError(f"{run} has no evaluated policy (best.*) to publish yet")
-    load_checkpoint(run / "best")  # verifies the digest before anything is copied
+    _, candidate = load_checkpoint(run / "best")  # verifies the digest before anything is copied
     published = root / name / f"{POLICY}.safetensors"
     if published.exists() and sha256_file(published) == sha256_file(run / "best.safetensors"):
         return write_manifest(root, [name])
+    if published.exists() and not force:
+        _, shipped = load_checkpoint(root / name / POLICY)
+        (new_setting, new_return), (old_setting, old_return) = map(
+            _evaluation, (candidate, shipped)
+        )
+        differ = [
+            f"{k} {old_setting[k]!r} vs {v!r}"
+            for k, v in new_setting.items()
+            if old_setting[k] != v
+        ]
+        if differ or old_return is None or new_return is None:
+            raise PublishRefusedError(
+                f"the library's {name} and this run were judged on different training "
+                f"evaluations ({'; '.join(differ) or 'a return is missing'}), so the run is not "
+                "known to be better; force_publish (--force-publish) replaces it anyway"
+            )
+        if new_return < old_return:
+            raise PublishRefusedError(
+                f"its best evaluation ({new_return:.1f}) is below the library's {name} "
+                f"({old_return:.1f}); force_publish (--force-publish) replaces it anyway"
+            )
     for suffix in (".safetensors", ".json"):
         tmp = root / name / f".{POLICY}{suffix}.tmp"
         shutil.copyfile(run / f"best{suffix}", tmp)
