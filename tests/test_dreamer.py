@@ -186,6 +186,22 @@ def test_update_is_finite_and_bf16_runs() -> None:
     assert env.action_space.contains(bf16.act(env.reset(seed=0)[0]))
 
 
+def test_actor_sees_imagined_states_stop_gradient() -> None:
+    """V1's `actor(sg(s))`: the entropy of the actor's imagined actions reaches the actor's
+    parameters only, not the dynamics that produced the states it acted on."""
+    agent = DreamerV3(pendulum(), **FAST)
+    with torch.no_grad():
+        h, z = agent.model.rssm.initial_state(4)
+    feats, entropy = agent._imagine(h, z)
+    rssm = [p for p in agent.model.rssm.parameters() if p.requires_grad]
+    grads = torch.autograd.grad(
+        entropy.sum(), [*rssm, *agent.actor.parameters()], allow_unused=True
+    )
+    assert all(g is None or not g.any() for g in grads[: len(rssm)])
+    assert any(g is not None and g.any() for g in grads[len(rssm) :])
+    assert feats.requires_grad  # the returns still reach the actor through the dynamics
+
+
 def test_save_load_gives_identical_deterministic_actions(tmp_path) -> None:
     env = pendulum()
     agent = DreamerV3(env, **FAST)

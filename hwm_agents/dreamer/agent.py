@@ -213,11 +213,15 @@ class DreamerV3(ReplayAgent):
 
     def _imagine(self, h: torch.Tensor, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Roll the actor through the prior for `imag_horizon` steps from (h, z) (N starts):
-        features (H+1, N, F) and policy entropies (H, N), differentiable w.r.t. the actor."""
+        features (H+1, N, F) and policy entropies (H, N), differentiable w.r.t. the actor.
+
+        The actor sees each state stop-gradient, as V1's `policy = actor(sg(s))` does: returns
+        reach its parameters through each action and the dynamics it drives, not back through
+        its own inputs (nor the entropy through the states before)."""
         rssm = self.model.rssm
         feats, entropies = [feature(h, z)], []
         for _ in range(self.cfg.imag_horizon):
-            mean, std = self.actor(feats[-1])
+            mean, std = self.actor(feats[-1].detach())
             action = mean + std * torch.randn_like(std)  # reparameterised: backprop
             h = rssm.img_step(h, z, action)
             z = rssm.sample(rssm.prior(h))
