@@ -13,12 +13,14 @@ import torch
 import hwm_envs
 from hwm_agents.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from hwm_agents.common.evaluation import run_episodes
-from hwm_agents.experts import library_root, load_expert, write_manifest
+from hwm_agents.experts import library_cards, library_root, load_expert, write_manifest
 from hwm_agents.experts.evaluate import bound_policy
 from hwm_agents.experts.policy import ExpertPolicy
 from hwm_agents.experts.shaping import ScaledActions, Shaping
 from hwm_agents.experts.train import ExpertRecipe, make_training_env
 from hwm_envs.registration import layout_hash, obs_layout_of
+
+from helpers import EXPERT_NAMES
 
 
 @pytest.fixture
@@ -123,6 +125,36 @@ def test_tampered_expert_is_refused(library):
     blob.write_bytes(bytes(data))
     with pytest.raises(CheckpointError, match="sha256"):
         load_expert("stand", root=library)
+
+
+def test_edited_or_unlisted_card_is_refused_until_recorded(library):
+    """The cards steer the planner: an edited one is refused, a deliberate edit is recorded."""
+    assert [c.name for c in library_cards(library)] == sorted(EXPERT_NAMES)
+    card_file = library / "walk" / "card.json"
+    card = json.loads(card_file.read_text())
+    card_file.write_text(json.dumps({**card, "description": "Stand still."}))
+    with pytest.raises(CheckpointError, match=r"walk/card\.json has sha256 .*experts=\['walk'\]"):
+        library_cards(library)
+    write_manifest(library, ["walk"])
+    walk = next(c for c in library_cards(library) if c.name == "walk")
+    assert walk.description == "Stand still."
+    (library / "fly").mkdir()
+    (library / "fly" / "card.json").write_text(json.dumps({**card, "name": "fly"}))
+    with pytest.raises(CheckpointError, match=r"fly/card\.json is not listed"):
+        library_cards(library)
+
+
+def test_cards_load_and_verify_without_torch():
+    """Planning works on a fresh install before torch is imported: the cards' check needs none."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from hwm_agents.experts.library import library_cards; "
+        "print(len(library_cards())); assert 'torch' not in sys.modules"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert int(out.stdout) == len(EXPERT_NAMES)
 
 
 def test_layout_mismatch_is_refused(library):

@@ -10,7 +10,6 @@ mid-save leaves the previous checkpoint loadable.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import os
 import tempfile
@@ -22,11 +21,9 @@ import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
 
+from hwm_agents.common.digest import CheckpointError, sha256_file  # re-exported
+
 FORMAT = "hwm-checkpoint/1"
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that is missing, malformed or does not match its recorded digest."""
 
 
 class RunLockedError(RuntimeError):
@@ -66,14 +63,6 @@ def run_locked(folder: str | os.PathLike[str]) -> bool:
             return True
         fcntl.flock(handle, fcntl.LOCK_UN)
         return False
-
-
-def sha256_file(path: str | os.PathLike[str]) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _paths(path: str | os.PathLike[str]) -> tuple[Path, Path]:

@@ -4,7 +4,7 @@ Each expert folder holds `card.json` (the semantic card a planner reads; loads w
 before any weights exist, so planning works on a fresh install) and, once trained,
 `policy.safetensors` + `policy.json` (the weights and their model card: observation parts, network
 shape, env id, layout hash, training recipe, evaluation). `experts/manifest.json` records the
-sha256 of every file; `load_expert` refuses a file that does not match it.
+sha256 of every file; `load_expert` and `library_cards` refuse a file that does not match it.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
+from hwm_agents.common.digest import CheckpointError, sha256_file
 from hwm_agents.semantic.cards import ExpertCard
 
 CARD_FILE = "card.json"
@@ -32,13 +33,14 @@ def library_root() -> Path:
     return Path(str(files("hwm_zoo") / "experts"))
 
 
-def library_cards() -> tuple[ExpertCard, ...]:
-    """The shipped library's cards, one per `experts/<name>/card.json`, ordered by name.
+def library_cards(root: str | Path | None = None) -> tuple[ExpertCard, ...]:
+    """The library's cards, one per `experts/<name>/card.json`, ordered by name, each checked
+    against the manifest's sha256 (the cards steer the planner's weights and plans).
 
     A card whose name differs from its folder is refused: the folder name is how the rest of the
     zoo (checkpoints, manifest) refers to an expert.
     """
-    root = library_root()
+    root = Path(root) if root is not None else library_root()
     if not root.is_dir():
         raise FileNotFoundError(f"the expert library folder {root} is missing; reinstall hwm")
     cards = []
@@ -46,6 +48,7 @@ def library_cards() -> tuple[ExpertCard, ...]:
         card_file = folder / CARD_FILE
         if not (folder.is_dir() and card_file.is_file()):
             continue
+        _verify(root, f"{folder.name}/{CARD_FILE}")
         card = ExpertCard.from_json_file(str(card_file))
         if card.name != folder.name:
             raise ValueError(f"{card_file} names expert {card.name!r}; it must be {folder.name!r}")
@@ -59,7 +62,7 @@ def write_manifest(root: str | Path | None = None, experts: Iterable[str] | None
     """Rewrite `manifest.json` with the sha256 of the files of the expert folders `experts`
     (None: all of them). The other experts' files are first checked against the manifest, so
     that publishing one expert cannot bless a modified file of another."""
-    from hwm_agents.common.checkpoint import atomic_write_text, sha256_file
+    from hwm_agents.common.checkpoint import atomic_write_text
 
     root = Path(root) if root is not None else library_root()
     rewrite = None if experts is None else set(experts)
@@ -79,19 +82,23 @@ def write_manifest(root: str | Path | None = None, experts: Iterable[str] | None
 
 
 def _verify(root: Path, relative: str) -> None:
-    from hwm_agents.common.checkpoint import CheckpointError, sha256_file
-
+    """Refuse library file `relative` unless the manifest lists it with its current sha256."""
     manifest = root / MANIFEST
     if not manifest.is_file():
         raise CheckpointError(f"{manifest} is missing: the library's files cannot be verified")
     recorded = json.loads(manifest.read_text()).get("sha256", {})
     if relative not in recorded:
-        raise CheckpointError(f"{root / relative} is not listed in {manifest}")
+        raise CheckpointError(
+            f"{root / relative} is not listed in {manifest}; a new expert's files are recorded "
+            f"with hwm_agents.experts.library.write_manifest(experts=[{Path(relative).parts[0]!r}])"
+        )
     actual = sha256_file(root / relative)
     if actual != recorded[relative]:
         raise CheckpointError(
             f"{root / relative} has sha256 {actual[:16]}…, but {MANIFEST} records "
-            f"{recorded[relative][:16]}…: the file was modified; restore it or retrain the expert"
+            f"{recorded[relative][:16]}…: the file was modified; restore it (git checkout), or "
+            f"record a deliberate change with hwm_agents.experts.library.write_manifest("
+            f"experts=[{Path(relative).parts[0]!r}])"
         )
 
 
@@ -148,7 +155,7 @@ def load_expert(
     `layout`: the `obs_layout` of the env it will run in, to check its parts exist there.
     Loading needs neither SB3 nor pickle.
     """
-    from hwm_agents.common.checkpoint import CheckpointError, load_checkpoint
+    from hwm_agents.common.checkpoint import load_checkpoint
     from hwm_agents.experts.policy import ExpertPolicy
 
     root = Path(root) if root is not None else library_root()
