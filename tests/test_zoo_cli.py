@@ -128,6 +128,29 @@ def test_a_finished_sac_job_drops_its_replay_buffer_and_can_still_be_extended(tm
     assert json.loads((out / "result.json").read_text())["finished"]
 
 
+def test_sb3_on_an_hwm_env_starts_from_the_humanoidbench_settings(tmp_path):
+    """`hwm-zoo train ppo HWM-...` runs the YAML's task settings (as the leaderboard does),
+    with --set on top; on another env it keeps stable-baselines3's defaults."""
+    out = tmp_path / "ppo"
+    tiny = ["--set", "n_steps=32", "--set", "batch_size=32", "--set", "net_arch=[16]"]
+    args = ["train", "ppo", "HWM-Stand-v0", "--out", str(out), "--steps", "64", *tiny]
+    assert main([*args, "--eval-every", "64", "--eval-episodes", "1"]) == 0
+    record = json.loads((out / "result.json").read_text())
+    assert record["overrides"] == {
+        "n_envs": 4,
+        "learning_rate": 3e-5,
+        "batch_size": 32,
+        "n_steps": 32,
+        "net_arch": [16],
+    }
+    assert record["config"]["n_envs"] == 4 and record["config"]["learning_rate"] == 3e-5
+    other = tmp_path / "pendulum"
+    args = ["train", "ppo", "Pendulum-v1", "--out", str(other), "--steps", "32", *tiny]
+    assert main([*args, "--eval-every", "32", "--eval-episodes", "1"]) == 0
+    config = json.loads((other / "result.json").read_text())["config"]
+    assert config["n_envs"] == 1 and config["learning_rate"] == 3e-4
+
+
 def test_resumed_segments_are_cut_at_the_checkpoint():
     from hwm_zoo.train import earlier_segments
 

@@ -314,7 +314,9 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
         "train",
         help="train one agent on one env (resumable, periodic evaluation)",
         description="Train AGENT on ENV for --steps env steps with periodic evaluation and "
-        "atomic checkpoints in --out; rerunning the command resumes; a finished job is skipped.",
+        "atomic checkpoints in --out; rerunning the command resumes; a finished job is skipped. "
+        "The agent's defaults apply, but ppo and sac on an HWM env start from HumanoidBench's "
+        "settings (zoo/configs/agents/{ppo,sac}.yaml, as the leaderboard); --set goes on top.",
     )
     p.add_argument("agent", choices=sorted(AGENTS))
     p.add_argument("env", help="a Gymnasium id, e.g. HWM-Walk-v0 or Pendulum-v1")
@@ -346,17 +348,22 @@ def _train(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     from hwm_agents.common.checkpoint import CheckpointError, RunLockedError
-    from hwm_agents.common.config import ConfigError
+    from hwm_agents.common.config import ConfigError, parse_overrides
+    from hwm_agents.sb3.config import ALGOS, task_settings
+    from hwm_envs import ENV_IDS
     from hwm_zoo.train import run_job
 
     try:
         gym.spec(args.env)
+        overrides: list[str] | dict[str, Any] = args.overrides
+        if args.agent in ALGOS and args.env in ENV_IDS:  # HumanoidBench's settings, as leaderboard
+            overrides = {**task_settings(args.agent, args.env), **parse_overrides(args.overrides)}
         run_job(
             args.agent,
             args.env,
             args.steps,
             args.out,
-            overrides=args.overrides,
+            overrides=overrides,
             seed=args.seed,
             eval_every=args.eval_every,
             eval_episodes=args.eval_episodes,

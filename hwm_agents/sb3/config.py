@@ -295,8 +295,13 @@ def sb3_config_for(
     """The config for `algo` on `task`: the YAML's `default:` section, then the task's, then
     `overrides` (a mapping or `key=value` strings), each validated against the dataclass."""
     cls = CONFIGS[_check_algo(algo)]
-    task = task_of(task)
-    path = agent_config_path(algo)
-    merged = for_task(task_sections(path, load_yaml(path), TASKS), task)
+    merged = task_settings(algo, task)
     merged.update(overrides if isinstance(overrides, Mapping) else parse_overrides(overrides))
-    return from_dict(cls, merged, where=f"{path} [{task}]")
+    return from_dict(cls, merged, where=f"{agent_config_path(algo)} [{task_of(task)}]")
+
+
+def task_settings(algo: str, task: str) -> dict[str, Any]:
+    """The YAML's settings for `algo` on `task` (a task or env id): `default:`, then the task's
+    section. `hwm-zoo train ppo|sac` starts from them on an HWM env, as the leaderboard does."""
+    path = agent_config_path(algo)
+    return for_task(task_sections(path, load_yaml(path), TASKS), task_of(task))
