@@ -18,9 +18,10 @@ import hwm_envs  # noqa: F401
 from hwm_agents.common.config import ConfigError
 from hwm_agents.experts import load_library
 from hwm_agents.hierarchical import MetaWorldAgent, MetaWorldConfig, PlanPolicy
+from hwm_agents.semantic import Stall
 from hwm_zoo.cli import main
 
-from helpers import SMALL_TDMPC2, set_args
+from helpers import SMALL_TDMPC2, door_plan, set_args
 
 TINY = {
     **SMALL_TDMPC2,
@@ -310,6 +311,50 @@ def test_precision_fusion_stores_expert_stds_and_trains_the_gate_with_them():
     assert len(stds) >= 80 and (stds >= 1e-3).all() and np.ptp(stds) > 0
     assert seen and all(s is not None and s.shape[1:] == (n, a) for s in seen)
     assert "expert_stds" not in agent_on().buffer.extras  # linear fusion: not stored
+
+
+class ScriptedPlanner:
+    """Answers the hand-made door plan and records each call's `stall` (None: a first plan)."""
+
+    name = "scripted"
+
+    def __init__(self) -> None:
+        self.stalls: list[Stall | None] = []
+
+    def weights(self, instruction, cards):
+        return door_plan().weights
+
+    def plan(self, instruction, cards, targets=(), predicates=(), *, image=None, stall=None):
+        self.stalls.append(stall)
+        return door_plan()
+
+
+def test_a_stalled_step_asks_the_planner_again_with_what_stalled():
+    """Closed-loop replanning: the planner hears which step of which plan stalled, for the plan
+    alone and for the agent (both build their runner's replan with `asking_again`)."""
+    planner = ScriptedPlanner()
+    policy = PlanPolicy(gym.make("HWM-Door-v0"), MetaWorldConfig(stall_steps=5), planner=planner)
+    obs, _ = policy.env.reset(seed=0)
+    policy.reset()
+    for _ in range(11):  # the handle is metres away: "near_handle" cannot hold, 2 stalls
+        obs, *_ = policy.env.step(policy.act(obs))
+    first, *again = planner.stalls
+    assert first is None and len(again) == 2 == policy.guide.runner.replans
+    assert again[0].step == 0 and again[0].plan == door_plan()
+    assert again[0].predicates["near_handle"] is False
+    agent = agent_on(gym.make("HWM-Door-v0"), planner=ScriptedPlanner(), stall_steps=5)
+    agent._guide.env.reset(seed=0)
+    agent._guide.reset()
+    for _ in range(5):
+        agent._guide.runner.update(agent._guide.base.predicates())
+    assert [s is None for s in agent.planner.stalls] == [True, False]
+    assert agent.planner.stalls[1].step == 0
+    fixed = PlanPolicy(
+        gym.make("HWM-Door-v0"),
+        MetaWorldConfig(stall_steps=5, replan=False),
+        planner=ScriptedPlanner(),
+    )
+    assert fixed.guide.runner.replan_fn is None
 
 
 def test_plan_alone_acts_with_the_plan_weights_as_the_agent_fuses_them_at_alpha_one():

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hwm_agents.experts import library_cards
-from hwm_agents.semantic import EmbeddingPlanner, ExpertCard, PredicateInfo, Vocabulary
+from hwm_agents.semantic import EmbeddingPlanner, ExpertCard, PredicateInfo, Stall, Vocabulary
 from hwm_agents.semantic.embedding import split_clauses
 from hwm_agents.semantic.encoder import default_encoder
 from hwm_agents.semantic.evaluation import (
@@ -147,6 +147,10 @@ def test_deterministic(planner: EmbeddingPlanner) -> None:
     fresh = EmbeddingPlanner(encoder=default_encoder())
     assert planner.plan(text, CARDS, *DOOR).to_json() == fresh.plan(text, CARDS, *DOOR).to_json()
     assert planner.plan(text, CARDS, *DOOR) == planner.plan(text, CARDS, *DOOR)
+    # asked again after a stall, it answers the same plan (the runner skips what is done)
+    first = planner.plan(text, CARDS, *DOOR)
+    stall = Stall(first, 1, dict.fromkeys(DOOR[1], False))
+    assert planner.plan(text, CARDS, *DOOR, stall=stall) == first
 
 
 class CountingEncoder:

@@ -26,10 +26,11 @@ from hwm_agents.semantic import (
     HTTPChatPlanner,
     Plan,
     PlannerFallbackWarning,
+    Stall,
     make_planner,
 )
 from hwm_agents.semantic.encoder import default_encoder
-from hwm_agents.semantic.http_chat import SYSTEM_PROMPT
+from hwm_agents.semantic.http_chat import STALL_RULE, SYSTEM_PROMPT
 from hwm_agents.semantic.vocabulary import task_names
 
 CARDS = library_cards()
@@ -185,6 +186,28 @@ def test_valid_reply_becomes_a_plan(server: FakeChatServer, planner: HTTPChatPla
     assert [p["name"] for p in payload["predicates"]] == list(DOOR[1])
     assert "Authorization" not in server.headers[0]
     assert plan == Plan.from_json(plan.to_json())
+
+
+def test_replan_tells_the_server_which_step_stalled(
+    server: FakeChatServer, planner: HTTPChatPlanner
+) -> None:
+    server.script = lambda n, body: answer(DOOR_REPLY)
+    first = planner.plan("Open the door and walk through it.", CARDS, *DOOR)
+    now = dict.fromkeys(DOOR[1], False) | {"near_handle": True}
+    again = planner.plan(
+        "Open the door and walk through it.", CARDS, *DOOR, stall=Stall(first, 1, now)
+    )
+    assert_valid(again)
+    assert again.metadata["replan_after_step"] == 1 and "replan_after_step" not in first.metadata
+    plain, asked = (body["messages"] for body in server.requests)
+    assert plain[0]["content"] == SYSTEM_PROMPT  # a first request is unchanged
+    assert asked[0]["content"] == SYSTEM_PROMPT + STALL_RULE
+    stalled = json.loads(asked[1]["content"])["stalled"]
+    assert stalled["stalled_step"] == 1 and stalled["predicates_now"] == now
+    assert [step["until"] for step in stalled["plan"]] == [s.until for s in first.steps]
+    assert "stalled" not in json.loads(plain[1]["content"])
+    with pytest.raises(TypeError, match="stall must be a Stall"):
+        planner.plan("Open the door.", CARDS, *DOOR, stall={"step": 1})
 
 
 def test_weights_and_fenced_json(server: FakeChatServer, planner: HTTPChatPlanner) -> None:

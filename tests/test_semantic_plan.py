@@ -13,8 +13,10 @@ from hwm_agents.semantic import (
     Plan,
     PlanError,
     PlanStep,
+    Stall,
     UniformPlanner,
     make_planner,
+    replan,
     softmax_weights,
 )
 from hwm_agents.semantic.base import check_instruction, check_names
@@ -147,3 +149,39 @@ def test_uniform_planner_is_the_ablation() -> None:
         planner.plan("", CARDS)
     with pytest.raises(ValueError, match="unknown planner backend"):
         make_planner("gpt")
+
+
+def test_replan_passes_the_stall_to_planners_that_take_it() -> None:
+    class Recording:
+        name = "recording"
+
+        def __init__(self) -> None:
+            self.stalls: list[Stall | None] = []
+
+        def weights(self, instruction: str, cards: list[ExpertCard]) -> dict[str, float]:
+            return one_hot("walk")
+
+        def plan(self, instruction, cards, targets=(), predicates=(), *, image=None, stall=None):
+            self.stalls.append(stall)
+            return door_plan("stand")
+
+    class Older:  # written before `stall` existed: asked as at the episode start
+        name = "older"
+
+        def weights(self, instruction: str, cards: list[ExpertCard]) -> dict[str, float]:
+            return one_hot("walk")
+
+        def plan(self, instruction, cards, targets=(), predicates=()):
+            return door_plan("run")
+
+    stall = Stall(door_plan(), 0, {"near_handle": False})
+    recording = Recording()
+    new = replan(recording, "open the door", CARDS, DOOR_TARGETS, DOOR_PREDICATES, stall)
+    assert new.steps[0].expert == "stand" and recording.stalls == [stall]
+    assert stall.to_dict()["stalled_step"] == 0 and len(stall.to_dict()["plan"]) == 3
+    older = replan(Older(), "open the door", CARDS, DOOR_TARGETS, DOOR_PREDICATES, stall)
+    assert older.steps[0].expert == "run"
+    uniform = make_planner("uniform")
+    assert uniform.plan("go", CARDS, stall=stall) == uniform.plan("go", CARDS)
+    with pytest.raises(TypeError, match="stall must be a Stall"):
+        uniform.plan("go", CARDS, stall=0)

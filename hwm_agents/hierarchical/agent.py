@@ -58,6 +58,7 @@ from hwm_agents.hierarchical.fusion import fuse_weights, fused_action
 from hwm_agents.hierarchical.gate import GateTrainer, StateGate
 from hwm_agents.hierarchical.guide import (
     ExpertGuide,
+    asking_again,
     build_planner,
     check_hwm_env,
     expert_digest,
@@ -171,7 +172,9 @@ class MetaWorldAgent(TDMPC2):
         )
 
     def _make_guide(self, env: gym.Env) -> ExpertGuide:
-        replan = (lambda: self.plan_for(env)) if self.cfg.replan else None
+        replan = None
+        if self.cfg.replan:
+            replan = asking_again(self.planner, self._plan_key(env)[0], self.cards, env)
         return ExpertGuide(
             env,
             self.experts,

@@ -23,7 +23,13 @@ from hwm_agents.common.evaluation import EvalResult, run_episodes
 from hwm_agents.experts.policy import ExpertPolicy
 from hwm_agents.hierarchical.config import MetaWorldConfig
 from hwm_agents.hierarchical.fusion import fused_action
-from hwm_agents.hierarchical.guide import ExpertGuide, build_planner, check_hwm_env, select_experts
+from hwm_agents.hierarchical.guide import (
+    ExpertGuide,
+    asking_again,
+    build_planner,
+    check_hwm_env,
+    select_experts,
+)
 from hwm_agents.semantic.base import Planner
 
 
@@ -51,8 +57,9 @@ class PlanPolicy:
         self.experts, self.cards = select_experts(env, cfg, library)
         self.expert_names = tuple(e.name for e in self.experts)
         self.planner = planner if planner is not None else build_planner(cfg)
+        instruction = cfg.instruction or base.instruction
         self.plan = self.planner.plan(
-            cfg.instruction or base.instruction,
+            instruction,
             self.cards,
             targets=base.targets(),
             predicates=base.predicates(),
@@ -64,7 +71,7 @@ class PlanPolicy:
             self.cards,
             self.plan,
             to_agent=self.rescaler.from_env,
-            replan=(lambda: self.plan) if cfg.replan else None,
+            replan=asking_again(self.planner, instruction, self.cards, env) if cfg.replan else None,
             stall_steps=cfg.stall_steps,
             distributions=cfg.fusion == "precision",
         )

@@ -22,8 +22,8 @@ import numpy as np
 
 from hwm_agents.experts.policy import ExpertPolicy
 from hwm_agents.hierarchical.config import MetaWorldConfig
-from hwm_agents.hierarchical.plan_runner import PlanRunner
-from hwm_agents.semantic.base import Planner, make_planner
+from hwm_agents.hierarchical.plan_runner import PlanRunner, ReplanFn
+from hwm_agents.semantic.base import Planner, Stall, make_planner, replan
 from hwm_agents.semantic.cards import ExpertCard
 from hwm_agents.semantic.plan import Plan
 
@@ -66,6 +66,20 @@ def build_planner(cfg: MetaWorldConfig) -> Planner:
     if cfg.planner == "embedding":
         return make_planner("embedding", temperature=cfg.planner_temperature)
     return make_planner("uniform")
+
+
+def asking_again(
+    planner: Planner, instruction: str, cards: Sequence[ExpertCard], env: gym.Env
+) -> ReplanFn:
+    """The plan runner's replan callback: ask `planner` again about `instruction`, telling it
+    which step of which plan stalled and what holds now (`Stall`)."""
+    base = check_hwm_env(env)
+
+    def ask(plan: Plan, step: int, predicates: Mapping[str, bool]) -> Plan:
+        stall = Stall(plan, step, predicates)
+        return replan(planner, instruction, cards, base.targets(), base.predicates(), stall)
+
+    return ask
 
 
 def select_experts(
@@ -166,7 +180,7 @@ class ExpertGuide:
         plan: Plan,
         *,
         to_agent: Callable[[np.ndarray], np.ndarray],
-        replan: Callable[[], Plan] | None,
+        replan: ReplanFn | None,
         stall_steps: int,
         distributions: bool = False,
     ) -> None:
@@ -192,7 +206,7 @@ class ExpertGuide:
             env,
             self.cards,
             stall_steps=stall_steps,
-            replan=(lambda _plan, _index, _predicates: replan()) if replan else None,
+            replan=replan,
         )
 
     def reset(self, plan: Plan | None = None) -> None:

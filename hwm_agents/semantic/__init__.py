@@ -15,7 +15,9 @@ from hwm_agents.semantic.base import (
     TAU,
     Planner,
     PlannerFallbackWarning,
+    Stall,
     make_planner,
+    replan,
     softmax_weights,
 )
 from hwm_agents.semantic.cards import ExpertCard
@@ -37,8 +39,10 @@ __all__ = [
     "Planner",
     "PlannerFallbackWarning",
     "PredicateInfo",
+    "Stall",
     "UniformPlanner",
     "Vocabulary",
     "make_planner",
+    "replan",
     "softmax_weights",
 ]

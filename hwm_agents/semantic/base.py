@@ -7,8 +7,10 @@ turn scores into weights with the same softmax, w_i = exp(s_i/τ) / Σ_j exp(s_j
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Collection, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -44,9 +46,56 @@ class Planner(Protocol):
         predicates: Collection[str] = (),
         *,
         image: Any = None,
+        stall: Stall | None = None,
     ) -> Plan:
-        """An ordered plan whose names all come from `cards`, `targets` and `predicates`."""
+        """An ordered plan whose names all come from `cards`, `targets` and `predicates`.
+
+        `stall`: asked again because the previous plan stalled (see `Stall`); a planner may
+        answer another plan, or the same one. Planners without this parameter still work:
+        `replan` leaves it out for them."""
         ...
+
+
+@dataclass(frozen=True)
+class Stall:
+    """The closed-loop feedback of a replan: `plan` made no progress at step `step` (its
+    `until` predicate did not hold within the stall limit); `predicates` hold now."""
+
+    plan: Plan
+    step: int
+    predicates: Mapping[str, bool]
+
+    def to_dict(self) -> dict[str, Any]:
+        """What a planner's prompt can carry: the plan's steps, the stalled one, the state."""
+        return {
+            "plan": [step.to_dict() for step in self.plan.steps],
+            "stalled_step": self.step,
+            "predicates_now": {name: bool(value) for name, value in self.predicates.items()},
+        }
+
+
+def check_stall(stall: Stall | None) -> Stall | None:
+    if stall is not None and not isinstance(stall, Stall):
+        raise TypeError(f"stall must be a Stall or None, got {type(stall).__name__}")
+    return stall
+
+
+def replan(
+    planner: Planner,
+    instruction: str,
+    cards: Sequence[ExpertCard],
+    targets: Collection[str],
+    predicates: Collection[str],
+    stall: Stall,
+) -> Plan:
+    """Ask `planner` again after `stall`, telling it what stalled where its `plan` accepts a
+    `stall` argument (a planner written before it existed is asked as at the episode start)."""
+    try:
+        accepts = "stall" in inspect.signature(planner.plan).parameters
+    except (TypeError, ValueError):  # a builtin or C callable: no signature to read
+        accepts = False
+    extra = {"stall": stall} if accepts else {}
+    return planner.plan(instruction, cards, targets=targets, predicates=predicates, **extra)
 
 
 def check_temperature(temperature: float) -> float:

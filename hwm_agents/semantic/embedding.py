@@ -31,8 +31,10 @@ import numpy as np
 
 from hwm_agents.semantic.base import (
     TAU,
+    Stall,
     check_instruction,
     check_plan_inputs,
+    check_stall,
     check_temperature,
     softmax_weights,
 )
@@ -185,8 +187,13 @@ class EmbeddingPlanner:
         predicates: Collection[str] = (),
         *,
         image: Any = None,
+        stall: Stall | None = None,
     ) -> Plan:
-        """Plan `instruction` over `cards`; steps bind only `targets`, wait only on `predicates`."""
+        """Plan `instruction` over `cards`; steps bind only `targets`, wait only on `predicates`.
+
+        The plan is a function of the instruction and the names: asked again after a `stall` it
+        answers the same plan, which the runner restarts at its first step not yet done."""
+        check_stall(stall)
         text, cards, targets, predicates = check_plan_inputs(
             instruction, cards, targets, predicates
         )

@@ -39,7 +39,9 @@ from hwm_agents.semantic.base import (
     TAU,
     Planner,
     PlannerFallbackWarning,
+    Stall,
     check_plan_inputs,
+    check_stall,
     check_temperature,
     softmax_weights,
 )
@@ -71,6 +73,12 @@ the steps the instruction implies: a predicate's "requires" must hold before it 
 - "bind" feeds an expert's target_slot with a target's position: only for an expert that has a \
 target_slot, only with the listed targets; leave it out otherwise.
 - Use only names from the lists. Never invent experts, targets or predicates."""
+
+STALL_RULE = """
+- "stalled" is present when your previous plan was run and made no progress: its step \
+"stalled_step" (0-based) did not reach its "until" predicate in time; "predicates_now" says \
+what holds. Answer a revised plan for the same instruction that can get past it (another \
+expert, binding or an added step); steps whose predicates already hold are skipped."""
 
 
 class ReplyError(Exception):
@@ -171,13 +179,16 @@ class HTTPChatPlanner:
         predicates: Collection[str] = (),
         *,
         image: Any = None,
+        stall: Stall | None = None,
     ) -> Plan:
-        """Ask the endpoint; on any failure return the fallback's plan, saying why."""
+        """Ask the endpoint; on any failure return the fallback's plan, saying why. After a
+        `stall` the request carries the stalled plan and the predicates (`STALL_RULE`)."""
+        check_stall(stall)
         text, cards, targets, predicates = check_plan_inputs(
             instruction, cards, targets, predicates
         )
         image_url = _image_data_url(image) if image is not None and self.vision else None
-        messages = self.messages(text, cards, targets, predicates, image_url)
+        messages = self.messages(text, cards, targets, predicates, image_url, stall)
         start = time.perf_counter()
         try:
             content, attempts = self._complete(messages)
@@ -192,6 +203,7 @@ class HTTPChatPlanner:
             latency_s=round(time.perf_counter() - start, 4),
             attempts=attempts,
             image="sent" if image_url else ("ignored: vision=False" if image is not None else None),
+            **({"replan_after_step": stall.step} if stall is not None else {}),
         )
         return plan
 
@@ -202,8 +214,10 @@ class HTTPChatPlanner:
         targets: Sequence[str],
         predicates: Sequence[str],
         image_url: str | None = None,
+        stall: Stall | None = None,
     ) -> list[dict[str, Any]]:
-        """The chat messages: fixed rules, then the lists and the instruction as one JSON object.
+        """The chat messages: fixed rules, then the lists and the instruction as one JSON object
+        (with "stalled" and `STALL_RULE` after a stall).
 
         The instruction travels as a JSON string value, so its text cannot pose as the rules.
         """
@@ -233,13 +247,16 @@ class HTTPChatPlanner:
             ],
             "instruction": instruction,
         }
+        if stall is not None:
+            payload["stalled"] = stall.to_dict()
         user: Any = json.dumps(payload, ensure_ascii=False)
         if image_url is not None:
             user = [
                 {"type": "text", "text": user},
                 {"type": "image_url", "image_url": {"url": image_url}},
             ]
-        return [{"role": "system", "content": SYSTEM_PROMPT}, {"role": "user", "content": user}]
+        system = SYSTEM_PROMPT + (STALL_RULE if stall is not None else "")
+        return [{"role": "system", "content": system}, {"role": "user", "content": user}]
 
     def _complete(self, messages: list[dict[str, Any]]) -> tuple[str, int]:
         """POST the chat request with bounded retries -> (message content, attempts used)."""

@@ -5,7 +5,13 @@ from __future__ import annotations
 from collections.abc import Collection, Sequence
 from typing import Any
 
-from hwm_agents.semantic.base import check_instruction, check_plan_inputs, uniform_weights
+from hwm_agents.semantic.base import (
+    Stall,
+    check_instruction,
+    check_plan_inputs,
+    check_stall,
+    uniform_weights,
+)
 from hwm_agents.semantic.cards import ExpertCard, check_cards
 from hwm_agents.semantic.plan import Plan, PlanStep
 
@@ -31,7 +37,10 @@ class UniformPlanner:
         predicates: Collection[str] = (),
         *,
         image: Any = None,
+        stall: Stall | None = None,
     ) -> Plan:
+        """One step of equal weights, whatever the instruction, image or `stall`."""
+        check_stall(stall)
         text, cards, targets, predicates = check_plan_inputs(
             instruction, cards, targets, predicates
         )
