@@ -312,6 +312,8 @@ def test_run_episodes_counts_returns_lengths_and_successes():
         by_hand.append(sum(float(env.step(np.zeros(1, np.float32))[1]) for _ in range(20)))
     assert result.returns == pytest.approx(by_hand)
     assert len(set(result.returns)) == 3  # three different starts
+    returns, successes = result  # the protocol's `returns, successes = agent.evaluate(...)`
+    assert (returns, successes) == (result.returns, result.successes)
     with pytest.raises(ValueError, match="episodes"):
         run_episodes(env, lambda obs: np.zeros(1), 0)
 

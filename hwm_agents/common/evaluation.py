@@ -6,7 +6,7 @@ return so far reached the task's bar); envs without it count as unsuccessful.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -15,9 +15,15 @@ import numpy as np
 
 @dataclass(frozen=True)
 class EvalResult:
+    """Per-episode returns, lengths and successes. It unpacks as the agent protocol's
+    `returns, successes = agent.evaluate(env, episodes)`; the lengths are an attribute."""
+
     returns: tuple[float, ...]
     lengths: tuple[int, ...]
     successes: tuple[bool, ...]
+
+    def __iter__(self) -> Iterator[tuple[float, ...] | tuple[bool, ...]]:
+        return iter((self.returns, self.successes))
 
     @property
     def mean_return(self) -> float:
