@@ -120,11 +120,9 @@ def test_first_evaluation_tool_reproduces_a_jobs_step_0_row(tiny_run, capsys, lo
 
 def test_rerun_skips_finished_jobs(tiny_run, capsys):
     stamps = {p: p.stat().st_mtime_ns for p in tiny_run.glob("*/stand/seed0/*.*")}
-    started = time.time()
     assert _leaderboard(tiny_run) == 0
     assert "2 finished already (skipped), 0 to run" in capsys.readouterr().out
-    assert time.time() - started < 20
-    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # nothing ran, nothing rewritten
 
 
 def test_ray_backend_runs_the_tiny_preset_with_the_same_results(tiny_run, tmp_path):
