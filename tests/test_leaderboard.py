@@ -354,7 +354,9 @@ def test_presets_load_and_expand(tmp_path):
     assert tdmpc2.overrides["model_size"] == "1M" and tdmpc2.overrides["threads"] == 1
     assert tdmpc2.folder == tmp_path / "tdmpc2" / "stand" / "seed0"
     paper = plan_jobs(load_preset("paper"), tmp_path)
-    assert len(paper) == 8 * 4 * 3 and {j.steps for j in paper} == {2_000_000}
+    assert len(paper) == 9 * 4 * 3 and {j.steps for j in paper} == {2_000_000}
+    tdmpc2_values = next(j for j in paper if j.entry == "metaworld_tdmpc2_defaults").overrides
+    assert tdmpc2_values["lr"] == 3e-4 and tdmpc2_values["discount"] is None
     cpu = plan_jobs(load_preset("cpu"), tmp_path)
     assert len(cpu) == 6 * 2
     trust_region = [j for j in cpu if j.entry == "metaworld_trust_region"]

@@ -4,8 +4,8 @@
 # gpus_per_job for each Ray task (the local backend uses device="auto" and ignores it).
 description: >-
   2M env steps per run and 3 seeds, as HumanoidBench reports its baselines.
-agents: [metaworld, metaworld_uniform, metaworld_no_gate, metaworld_no_guidance, tdmpc2,
-         dreamerv3, sac, ppo]
+agents: [metaworld, metaworld_uniform, metaworld_no_gate, metaworld_no_guidance,
+         metaworld_tdmpc2_defaults, tdmpc2, dreamerv3, sac, ppo]
 ours: metaworld
 tasks: [stand, walk, run, door]
 seeds: [0, 1, 2]
