@@ -168,6 +168,44 @@ def test_buffer_never_samples_across_episodes():
     np.testing.assert_array_equal(last, steps[1:] == lengths)
 
 
+def test_buffer_by_episode_draws_finished_episodes_alike_then_a_window():
+    """The official buffer's sampling: each finished episode with a window is equally likely,
+    whatever its length; the episode in progress is left out while another has a window."""
+    buffer = EpisodeReplayBuffer(1000, 2, 1)
+    _fill(buffer, [4, 40, 2, 16])  # windows of 3 steps: 2, 38, 0, 14
+    buffer.start_episode(np.array([4, 0], np.float32))
+    for t in range(30):  # an open fifth episode with 28 windows
+        buffer.add(np.array([t], np.float32), 0.0, False, np.array([4, t + 1], np.float32))
+    rng = np.random.default_rng(0)
+    batch = buffer.sample(6000, 3, rng, by_episode=True)
+    episodes = batch.obs[0, :, 0].astype(int)
+    assert set(episodes.tolist()) == {0, 1, 3}
+    np.testing.assert_allclose(
+        np.bincount(episodes, minlength=4)[[0, 1, 3]] / 6000, 1 / 3, atol=0.03
+    )
+    assert np.all(batch.obs[..., 0] == batch.obs[0, :, 0])
+    assert np.all(np.diff(batch.obs[..., 1], axis=0) == 1)
+    starts = batch.obs[0, episodes == 1, 1]  # inside an episode, every window alike
+    assert starts.min() == 0 and starts.max() == 37 and abs(starts.mean() - 18.5) < 1.5
+    uniform = buffer.sample(6000, 3, rng).obs[0, :, 0].astype(int)  # the default: by window
+    assert np.mean(uniform == 0) < 0.05 and np.mean(uniform == 4) > 0.25
+    only_open = EpisodeReplayBuffer(100, 2, 1)
+    only_open.start_episode(np.zeros(2, np.float32))
+    for _ in range(5):
+        only_open.add(np.zeros(1, np.float32), 0.0, False, np.zeros(2, np.float32))
+    assert only_open.sample(8, 3, rng, by_episode=True).obs.shape == (4, 8, 2)
+
+
+def test_buffer_by_episode_after_the_ring_wraps():
+    buffer = EpisodeReplayBuffer(25, 2, 1)
+    _fill(buffer, [9, 9, 9, 9])  # 40 rows into 25: episode 1 is cut at its start
+    batch = buffer.sample(3000, 4, np.random.default_rng(3), by_episode=True)
+    episodes = batch.obs[0, :, 0].astype(int)
+    assert set(episodes.tolist()) == {1, 2, 3} and np.all(batch.obs[..., 0] == episodes)
+    assert np.all(np.diff(batch.obs[..., 1], axis=0) == 1)
+    np.testing.assert_allclose(np.bincount(episodes)[1:] / 3000, 1 / 3, atol=0.04)
+
+
 def test_buffer_keeps_truncation_apart_from_termination():
     buffer = EpisodeReplayBuffer(100, 2, 1)
     _fill(buffer, [5, 5], terminated_last=False)

@@ -136,6 +136,7 @@ def test_mppi_stays_in_bounds_and_optimizes_a_known_objective():
     [
         ({"model_size": "2M"}, "model_size must be one of"),
         ({"planning": "gpu"}, "planning must be one of"),
+        ({"replay_sampling": "prioritized"}, "replay_sampling must be one of"),
         ({"temperature": -1.0}, "temperature must be a finite number > 0"),
         ({"lr": float("nan")}, "lr must be a finite number > 0"),
         ({"min_std": 5.0}, r"min_std \(5.0\) must be below max_std"),
@@ -152,6 +153,19 @@ def test_mppi_stays_in_bounds_and_optimizes_a_known_objective():
 def test_config_refuses_values_the_agent_cannot_use(bad, message):
     with pytest.raises(ValueError, match=message):
         TDMPC2Config(**bad)
+
+
+def test_replay_sampling_episodes_updates_from_the_official_buffers_draws():
+    agent = TDMPC2(pendulum(), **TINY, replay_sampling="episodes", seed_steps=210)
+    calls = []
+    sample = agent.buffer.sample
+    agent.buffer.sample = lambda *args: calls.append(args[3:]) or sample(*args)
+    agent.learn(215)  # the seed phase ends 10 steps into episode 2: episode 1 is finished
+    assert calls and all(by_episode == (True,) for by_episode in calls)
+    batch = agent.buffer.sample(64, 3, np.random.default_rng(0), True)
+    open_rows = agent.buffer.episode[: agent.buffer.size] == agent.buffer.episodes - 1
+    assert not np.isin(batch.obs[0], agent.buffer.obs[: agent.buffer.size][open_rows]).all(-1).any()
+    assert TDMPC2(pendulum(), **TINY).cfg.replay_sampling == "windows"
 
 
 def test_plan_pessimism_scores_by_the_ensembles_mean_minus_its_spread():

@@ -158,15 +158,25 @@ class EpisodeReplayBuffer:
             & (self.episode[starts] >= 0)
         )
 
-    def sample(self, batch_size: int, horizon: int, rng: np.random.Generator) -> Batch:
-        """`batch_size` uniform sub-trajectories of `horizon` transitions within one episode."""
+    def sample(
+        self,
+        batch_size: int,
+        horizon: int,
+        rng: np.random.Generator,
+        by_episode: bool = False,
+    ) -> Batch:
+        """`batch_size` sub-trajectories of `horizon` transitions within one episode: uniform
+        over every valid window, or `by_episode` as the official TD-MPC2 buffer draws them."""
         if self.num_valid(horizon) == 0:
             raise ValueError(f"the buffer holds no sub-trajectory of {horizon} transitions yet")
-        starts = np.empty(0, np.int64)
-        while starts.size < batch_size:
-            candidates = rng.integers(0, self.size, size=2 * (batch_size - starts.size) + 8)
-            starts = np.concatenate([starts, candidates[self._valid(candidates, horizon)]])
-        starts = starts[:batch_size]
+        if by_episode:
+            starts = self._episode_starts(batch_size, horizon, rng)
+        else:
+            starts = np.empty(0, np.int64)
+            while starts.size < batch_size:
+                candidates = rng.integers(0, self.size, size=2 * (batch_size - starts.size) + 8)
+                starts = np.concatenate([starts, candidates[self._valid(candidates, horizon)]])
+            starts = starts[:batch_size]
         rows = (starts[None, :] + np.arange(horizon + 1)[:, None]) % self.capacity  # (H+1, B)
         steps = rows[:-1]
         return Batch(
@@ -213,6 +223,26 @@ class EpisodeReplayBuffer:
         return SequenceBatch(
             obs, prev_action, reward, terminal, mask.astype(np.float32), has_prev.astype(np.float32)
         )
+
+    def _episode_starts(
+        self, batch_size: int, horizon: int, rng: np.random.Generator
+    ) -> np.ndarray:
+        """Window starts as torchrl's SliceSampler draws them over finished episodes (the
+        official buffer adds an episode when it ends): an episode uniformly among those holding
+        a window, then a window uniformly inside it — a short episode (a fall) weighs as much
+        as a long one. Only while no finished episode holds a window, the open one is used."""
+        oldest = self.head if self.size == self.capacity else 0
+        order = (oldest + np.arange(self.size)) % self.capacity  # oldest row first
+        starts = order[self._valid(order, horizon)]  # episode ids never decrease along it
+        if self._open:
+            finished = starts[self.episode[starts] != self.episodes - 1]
+            starts = finished if finished.size else starts
+        episode = self.episode[starts]
+        first = np.flatnonzero(np.r_[True, episode[1:] != episode[:-1]])  # each episode's first
+        counts = np.diff(np.r_[first, starts.size])
+        pick = rng.integers(0, first.size, size=batch_size)
+        offset = (rng.random(batch_size) * counts[pick]).astype(np.int64)
+        return starts[first[pick] + offset]
 
     # --- checkpointing --------------------------------------------------------------------------
     def state(self) -> tuple[dict[str, np.ndarray], dict[str, int | bool]]:

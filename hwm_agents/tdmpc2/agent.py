@@ -383,7 +383,8 @@ class TDMPC2(ReplayAgent):
     def update(self) -> dict[str, float]:
         """One gradient step of the world model and one of the policy prior (reference §2)."""
         cfg, m = self.cfg, self.model
-        batch = self.buffer.sample(cfg.batch_size, cfg.horizon, self.rng)
+        by_episode = cfg.replay_sampling == "episodes"
+        batch = self.buffer.sample(cfg.batch_size, cfg.horizon, self.rng, by_episode)
         obs, action, reward, terminated = self._tensor_batch(batch)
         m.train()
         with self._autocast():

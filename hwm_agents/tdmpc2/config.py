@@ -28,6 +28,7 @@ PLANNING_PRESETS: dict[str, tuple[int, int, int, int | None]] = {
     # and policy trajectories keep their share of the population.
     "cpu": (128, 16, 6, 4),
 }
+REPLAY_SAMPLING = ("windows", "episodes")
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,10 @@ class TDMPC2Config:
     pretrain_updates: int | None = None  # updates run at the end of the seed phase
     utd: int = 1  # gradient updates per env step
     buffer_size: int = 1_000_000
+    # "windows": uniform over every stored window, the episode in progress included (what the
+    # reference runs used); "episodes": the official buffer's sampling, finished episodes only,
+    # an episode uniformly, then a window in it (`EpisodeReplayBuffer.sample(by_episode=True)`)
+    replay_sampling: Literal["windows", "episodes"] = "windows"
     # runtime
     device: str = "auto"
     compile: bool = False
@@ -90,7 +95,11 @@ class TDMPC2Config:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for key, choices in (("model_size", MODEL_SIZES), ("planning", PLANNING_PRESETS)):
+        for key, choices in (
+            ("model_size", MODEL_SIZES),
+            ("planning", PLANNING_PRESETS),
+            ("replay_sampling", REPLAY_SAMPLING),
+        ):
             value = getattr(self, key)
             if value not in choices:
                 raise ValueError(f"{key} must be one of {list(choices)}, got {value!r}")
