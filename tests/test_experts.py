@@ -15,6 +15,7 @@ from hwm_agents.common.checkpoint import CheckpointError, load_checkpoint, save_
 from hwm_agents.common.evaluation import run_episodes
 from hwm_agents.experts import library_cards, library_root, load_expert, write_manifest
 from hwm_agents.experts.evaluate import bound_policy
+from hwm_agents.experts.library import expert_card
 from hwm_agents.experts.policy import ExpertPolicy
 from hwm_agents.experts.shaping import ScaledActions, Shaping
 from hwm_agents.experts.train import ExpertRecipe, make_training_env
@@ -155,6 +156,22 @@ def test_cards_load_and_verify_without_torch():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert int(out.stdout) == len(EXPERT_NAMES)
+
+
+def test_the_leaderboards_expert_column_comes_from_the_verified_cards(library, monkeypatch):
+    from hwm_zoo.leaderboard.reference import expert_reference
+
+    monkeypatch.setattr("hwm_agents.experts.library.library_root", lambda: library)
+    recorded = expert_card("stand", library)["evaluation"]["rows"]
+    own = next(row for row in recorded if row["own_task"])
+    reference = expert_reference()
+    assert reference["stand"]["return_mean"] == own["return_mean"]
+    assert "door" not in reference  # press and through are pieces of the door, not its expert
+    record = json.loads((library / "stand" / "policy.json").read_text())
+    record["meta"]["evaluation"]["rows"][0]["return_mean"] = 999.0
+    (library / "stand" / "policy.json").write_text(json.dumps(record))
+    with pytest.raises(CheckpointError, match=r"stand/policy\.json has sha256"):
+        expert_reference()
 
 
 def test_layout_mismatch_is_refused(library):

@@ -147,6 +147,14 @@ def has_weights(name: str, root: str | Path | None = None) -> bool:
     return (root / name / f"{POLICY}.json").is_file()
 
 
+def expert_card(name: str, root: str | Path | None = None) -> dict[str, Any]:
+    """Expert `name`'s model card (`policy.json`'s meta: env, network, training, the evaluation
+    `hwm-zoo experts --record` wrote), checked against the manifest; no weights are read."""
+    root = Path(root) if root is not None else library_root()
+    _verify(root, f"{name}/{POLICY}.json")
+    return json.loads((root / name / f"{POLICY}.json").read_text())["meta"]
+
+
 def load_expert(
     name: str, *, layout: Mapping[str, slice] | None = None, root: str | Path | None = None
 ):

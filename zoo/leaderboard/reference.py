@@ -1,7 +1,7 @@
 """The table's reference columns: the pretrained experts, and the plan alone (Σ wᵢπᵢ).
 
-The expert column is each task's own expert as `hwm-zoo experts` measured it
-(`zoo/experts/evaluation.json`).
+The expert column is each task's own expert as `hwm-zoo experts --record` measured it, read from
+the experts' model cards (checked against the library's manifest).
 
 "Plan alone" is `hwm_agents.hierarchical.PlanPolicy` under the `ours` entry's settings for the
 task (its planner, τ, experts, fusion, replanning): the frozen experts composed by the semantic
@@ -19,7 +19,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from hwm_agents.common.checkpoint import read_meta
 from hwm_zoo.leaderboard.config import ENV_ID_OF, Preset, job_overrides, load_entry
 
 PLAN_EPISODES = 10
@@ -38,30 +37,29 @@ PLAN_KEYS = (
 
 
 def expert_reference() -> dict[str, dict[str, Any]]:
-    """The pretrained experts' own-task rows of `zoo/experts/evaluation.json`, by task."""
-    from hwm_agents.experts.library import library_root
+    """The pretrained experts' recorded own-task evaluations, by task."""
+    from hwm_agents.experts.library import expert_card, has_weights, library_cards, library_root
 
     root = library_root()
-    path = root / "evaluation.json"
-    if not path.is_file():
-        return {}
     rows = {}
-    for row in json.loads(path.read_text()):
-        task = next((t for t, e in ENV_ID_OF.items() if e == row["env_id"]), None)
-        if not row.get("own_task") or task is None:
+    for name in sorted(card.name for card in library_cards(root)):
+        if not has_weights(name, root):
             continue
-        policy = root / row["expert"] / "policy"
-        meta = read_meta(policy)["meta"] if policy.with_suffix(".json").is_file() else {}
-        rows[task] = {
-            "entry": "expert",
-            "expert": row["expert"],
-            "task": task,
-            "return_mean": row["return_mean"],
-            "return_std": row["return_std"],
-            "success_rate": row["success_rate"],
-            "episodes": row["episodes"],
-            "training_steps": meta.get("training", {}).get("steps"),
-        }
+        meta = expert_card(name, root)
+        for row in meta.get("evaluation", {}).get("rows", []):
+            task = next((t for t, e in ENV_ID_OF.items() if e == row["env_id"]), None)
+            if not row.get("own_task") or task is None:
+                continue
+            rows[task] = {
+                "entry": "expert",
+                "expert": name,
+                "task": task,
+                "return_mean": row["return_mean"],
+                "return_std": row["return_std"],
+                "success_rate": row["success_rate"],
+                "episodes": row["episodes"],
+                "training_steps": meta.get("training", {}).get("steps"),
+            }
     return rows
 
 

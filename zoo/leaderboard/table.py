@@ -351,7 +351,7 @@ def format_notes(table: dict[str, Any]) -> str:
     if experts:
         notes.append(
             "Expert: a pretrained PPO policy of the expert library, measured by `hwm-zoo "
-            "experts` (zoo/experts/evaluation.json; ± std over its "
+            "experts --record` (each expert's model card; ± std over its "
             f"{experts[0]['episodes']} evaluation episodes, one policy); a reference "
             "for scale, not a baseline."
         )
