@@ -91,6 +91,19 @@ def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
     assert fresh["wall_s"] == pytest.approx(fresh["segments"][0]["wall_s"], abs=0.2)
 
 
+def test_train_records_the_final_agents_episode_with_video(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    out = tmp_path / "job"
+    args = ["train", "tdmpc2", "HWM-Stand-v0", "--out", str(out), "--steps", "60", *TINY_TDMPC2]
+    args += ["--eval-every", "60", "--eval-episodes", "1", "--video"]
+    assert main(args) == 0
+    video = out / "eval.mp4"
+    assert f"video: {video}" in capsys.readouterr().out and video.stat().st_size > 1000
+    stamp = video.stat().st_mtime_ns
+    assert main(args) == 0  # finished: skipped, and the video is kept as it is
+    assert video.stat().st_mtime_ns == stamp
+
+
 def test_a_finished_job_asked_for_more_final_episodes_is_evaluated_again(tmp_path, capsys):
     out = tmp_path / "job"
     args = ["train", "tdmpc2", "Pendulum-v1", "--out", str(out), "--steps", "100"]

@@ -334,6 +334,11 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint-every", type=int, default=5000)
     p.add_argument("--progress", action="store_true", help="show a progress bar")
     p.add_argument(
+        "--video",
+        action="store_true",
+        help="at the end, record one evaluation episode of the final agent as eval.mp4",
+    )
+    p.add_argument(
         "--set",
         dest="overrides",
         action="append",
@@ -351,7 +356,7 @@ def _train(args: argparse.Namespace) -> int:
     from hwm_agents.common.config import ConfigError, parse_overrides
     from hwm_agents.sb3.config import ALGOS, task_settings
     from hwm_envs import ENV_IDS
-    from hwm_zoo.train import run_job
+    from hwm_zoo.train import record_video, run_job
 
     try:
         gym.spec(args.env)
@@ -372,6 +377,8 @@ def _train(args: argparse.Namespace) -> int:
             progress=args.progress,
             log=lambda row: print(row, flush=True),
         )
+        if args.video:
+            print(f"video: {record_video(args.agent, args.env, args.out)}")
     except (
         ConfigError,
         CheckpointError,

@@ -7,11 +7,12 @@ The job folder holds `checkpoint.*` (agent with its replay buffer, written atomi
 `--checkpoint-every` steps and at the end, where SAC's leaves the buffer out), `train.csv` (per
 episode), `eval.csv` (every `--eval-every` steps: mean/std return and success over
 `--eval-episodes` seeded episodes),
-`result.json` (provenance: commit, command, config, package versions, hardware, wall time) and
-`curve.png`. Rerunning the same command resumes from the checkpoint (without `--set`, the
-folder's run keeps its recorded settings); a finished job is skipped. A folder whose run is
-another job (agent, env, seed or settings) is refused, and so is a budget below its checkpoint's
-step: both leave the folder as it was.
+`result.json` (provenance: commit, command, config, package versions, hardware, wall time),
+`curve.png` and, with `--video`, `eval.mp4` (one evaluation episode of the final agent).
+Rerunning the same command resumes from the checkpoint (without `--set`, the folder's run keeps
+its recorded settings); a finished job is skipped. A folder whose run is another job (agent, env,
+seed or settings) is refused, and so is a budget below its checkpoint's step: both leave the
+folder as it was.
 A run resumed across sessions may span commits and machines: `result.json`'s `segments` lists
 each stretch of steps with the commit, CPU and wall time it ran under.
 """
@@ -304,4 +305,23 @@ def plot_curve(out: str | Path) -> Path | None:
     path = out / "curve.png"
     fig.savefig(path)
     plt.close(fig)
+    return path
+
+
+def record_video(agent_name: str, env_id: str, out: str | Path) -> Path:
+    """One deterministic evaluation episode of the job's final checkpoint, as `out/eval.mp4`
+    (kept if it exists). Rendering is headless: MUJOCO_GL defaults to egl."""
+    import os
+
+    path = Path(out) / "eval.mp4"
+    if path.is_file():
+        return path
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from hwm_envs.wrappers import record_episode
+
+    env = gym.make(env_id, render_mode="rgb_array")
+    agent = agent_class(agent_name).load(Path(out) / "checkpoint", env)
+    agent.reset()
+    record_episode(env, path, lambda obs: agent.act(obs, deterministic=True), seed=EVAL_SEED)
+    env.close()
     return path

@@ -36,7 +36,7 @@ def _outcome(job: Job, status: str, started: float, error: str | None = None) ->
 def execute(job: Job) -> Outcome:
     """Run `job` in this process; a failure is written to its `error.txt` and returned."""
     from hwm_agents.common.checkpoint import RunLockedError
-    from hwm_zoo.train import run_job
+    from hwm_zoo.train import record_video, run_job
 
     def report(message: Any) -> None:
         if _REPORT is not None:  # a pool worker: the sweep's progress display shows it
@@ -61,7 +61,7 @@ def execute(job: Job) -> Outcome:
             log=report,
         )
         if job.video:
-            _record_video(job)
+            record_video(job.agent, job.env_id, job.folder)
     except RunLockedError as err:  # another process runs this job: leave its folder alone
         return _outcome(job, "failed", started, str(err))
     except Exception as err:
@@ -69,25 +69,6 @@ def execute(job: Job) -> Outcome:
         return _outcome(job, "failed", started, f"{type(err).__name__}: {err}")
     (job.folder / "error.txt").unlink(missing_ok=True)
     return _outcome(job, "finished", started)
-
-
-def _record_video(job: Job) -> None:
-    """One deterministic evaluation episode of the final checkpoint, as `eval.mp4`."""
-    path = job.folder / "eval.mp4"
-    if path.is_file():
-        return
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import gymnasium as gym
-
-    from hwm_agents.registry import agent_class
-    from hwm_envs.wrappers import record_episode
-    from hwm_zoo.train import EVAL_SEED
-
-    env = gym.make(job.env_id, render_mode="rgb_array")
-    agent = agent_class(job.agent).load(job.folder / "checkpoint", env)
-    agent.reset()
-    record_episode(env, path, lambda obs: agent.act(obs, deterministic=True), seed=EVAL_SEED)
-    env.close()
 
 
 def _init_worker(report: Any, threads: int) -> None:
