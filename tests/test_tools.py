@@ -28,10 +28,10 @@ def _git(repo: Path, *args: str) -> str:
     ).stdout
 
 
-def _snapshot(repo: Path) -> subprocess.CompletedProcess:
+def _snapshot(repo: Path, *roots: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.run(
-        [sys.executable, str(ROOT / "tools" / "snapshot_runs.py"), "runs"],
+        [sys.executable, str(ROOT / "tools" / "snapshot_runs.py"), *(roots or ("runs",))],
         cwd=repo,
         env=env,
         capture_output=True,
@@ -49,6 +49,9 @@ def test_snapshot_stages_verified_checkpoints_of_unfinished_jobs_only(tmp_path):
         (folder / "result.json").write_text(json.dumps({"finished": finished}))
     (repo / ".gitignore").write_text("runs/**/checkpoint.*\n")
     _git(repo, "init", "-q")
+    for wrong in ("--help-me", "runz"):  # a mistyped flag or folder stages nothing
+        refused = _snapshot(repo, wrong)
+        assert refused.returncode == 2 and not _git(repo, "diff", "--cached", "--name-only")
     result = _snapshot(repo)
     assert result.returncode == 0, result.stderr
     assert "checkpoint at step 7 staged" in result.stdout and "finished" in result.stdout

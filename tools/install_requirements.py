@@ -4,7 +4,7 @@
 sentence-transformers (~400 MB with transformers, scipy, scikit-learn) that nothing here
 imports. pip cannot drop one transitive dependency, so `make setup` installs hwm itself with
 `--no-deps`, then runs this script: every requirement from hwm's own metadata (the single source
-of truth, pyproject.toml), those in NO_DEPS with `--no-deps`. A plain `pip install hwm` still
+of truth, pyproject.toml), those in NO_DEPS with `--no-deps`. A plain `pip install .` still
 works; it just brings sentence-transformers along.
 
 Every pip command runs under `constraints.txt`, the versions the tests last passed with, so that

@@ -51,6 +51,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.episodes < 1 or any(t <= 0 for t in args.temperatures) or args.seed < 0:
         parser.error("--episodes must be >= 1, every temperature > 0 and --seed >= 0")
+    print("| task | τ | fusion | return ± std | length | success | plan | first step's w |")
+    print("|---|---|---|---|---|---|---|---|")
     rows = []
     for task in args.tasks:
         for tau in args.temperatures:
@@ -92,6 +94,4 @@ def _line(row: dict) -> str:
 
 
 if __name__ == "__main__":
-    print("| task | τ | fusion | return ± std | length | success | plan | first step's w |")
-    print("|---|---|---|---|---|---|---|---|")
     main()

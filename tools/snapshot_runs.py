@@ -15,6 +15,7 @@ Usage: python tools/snapshot_runs.py [ROOT ...]   (default: zoo/results/referenc
 
 from __future__ import annotations
 
+import argparse
 import json
 import shutil
 import subprocess
@@ -71,7 +72,15 @@ def snapshot(folder: Path) -> str:
     return f"checkpoint at step {steps} staged"
 
 
-def main(roots: list[str]) -> int:
+def main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "roots", nargs="*", default=["zoo/results/reference"], help="folders to search for jobs"
+    )
+    roots = parser.parse_args(argv).roots
+    missing = [root for root in roots if not Path(root).is_dir()]
+    if missing:
+        parser.error(f"not a folder: {' '.join(missing)}")
     folders = sorted({p.parent for root in roots for p in Path(root).rglob("checkpoint.json")})
     if not folders:
         print(f"no checkpoints under {' '.join(roots)}")
@@ -82,4 +91,4 @@ def main(roots: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:] or ["zoo/results/reference"]))
+    sys.exit(main(sys.argv[1:]))
