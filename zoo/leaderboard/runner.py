@@ -159,7 +159,9 @@ def connect_ray(address: str | None) -> tuple[Any, bool]:
     try:
         import ray
     except ImportError:
-        raise LeaderboardError("--backend ray needs ray: pip install '.[ray]' from the checkout") from None
+        raise LeaderboardError(
+            "--backend ray needs ray: pip install '.[ray]' from the checkout"
+        ) from None
     if ray.is_initialized():
         return ray, False
     address = address or os.environ.get("RAY_ADDRESS") or None
