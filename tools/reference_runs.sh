@@ -18,8 +18,8 @@ board() {  # preset: the leaderboard's jobs of `preset`, one at a time, into zoo
 
 # lane 1: the MetaWorld comparison on the door, with the published experts (`hwm-zoo
 # train-expert NAME [--resume]` retrains one: hours; runs/ is not committed). The rows the
-# table lacks most come first: flat TD-MPC2's three seeds (the comparison's other side), the
-# three ablations of the variant that holds the door, the paper's agent and DreamerV3-lite
+# table lacks most come first: flat TD-MPC2's three seeds (the comparison's other side; all
+# finished, so that line only checks them), the three ablations of the variant that holds the door, the paper's agent and DreamerV3-lite
 # (seed 0 each); then every other seed-0 job, then the rest.
 lane_door() {
   board door --agents tdmpc2
