@@ -8,7 +8,7 @@ description: >-
   convergence. One seed: no ± over seeds.
 # metaworld_trust_region: the variant of ours that holds the door (zoo/configs/agents/
 # metaworld_trust_region.yaml; the door preset's table); its stand run ran 2026-12-21 to 22 (891.3),
-# its walk run is at 17.5k (850.7 at 15k)
+# its walk run is at 20k (849.8 at 20k)
 agents: [tdmpc2, dreamerv3, sac, ppo, metaworld, metaworld_trust_region]
 ours: metaworld
 tasks: [stand, walk]
