@@ -20,6 +20,7 @@ each stretch of steps with the commit, CPU and wall time it ran under.
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -311,8 +312,6 @@ def plot_curve(out: str | Path) -> Path | None:
 def record_video(agent_name: str, env_id: str, out: str | Path) -> Path:
     """One deterministic evaluation episode of the job's final checkpoint, as `out/eval.mp4`
     (kept if it exists). Rendering is headless: MUJOCO_GL defaults to egl."""
-    import os
-
     path = Path(out) / "eval.mp4"
     if path.is_file():
         return path

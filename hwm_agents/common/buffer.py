@@ -167,11 +167,11 @@ class EpisodeReplayBuffer:
     ) -> Batch:
         """`batch_size` sub-trajectories of `horizon` transitions within one episode: uniform
         over every valid window, or `by_episode` as the official TD-MPC2 buffer draws them."""
-        if self.num_valid(horizon) == 0:
-            raise ValueError(f"the buffer holds no sub-trajectory of {horizon} transitions yet")
-        if by_episode:
+        if by_episode:  # it finds every window itself: no separate count first
             starts = self._episode_starts(batch_size, horizon, rng)
         else:
+            if self.num_valid(horizon) == 0:
+                raise _nothing_to_sample(horizon)
             starts = np.empty(0, np.int64)
             while starts.size < batch_size:
                 candidates = rng.integers(0, self.size, size=2 * (batch_size - starts.size) + 8)
@@ -234,6 +234,8 @@ class EpisodeReplayBuffer:
         oldest = self.head if self.size == self.capacity else 0
         order = (oldest + np.arange(self.size)) % self.capacity  # oldest row first
         starts = order[self._valid(order, horizon)]  # episode ids never decrease along it
+        if starts.size == 0:
+            raise _nothing_to_sample(horizon)
         if self._open:
             finished = starts[self.episode[starts] != self.episodes - 1]
             starts = finished if finished.size else starts
@@ -284,3 +286,7 @@ class EpisodeReplayBuffer:
         self.head = int(meta["head"]) % self.capacity if n == self.capacity else n
         self.episodes, self.transitions = int(meta["episodes"]), int(meta["transitions"])
         self._open = False
+
+
+def _nothing_to_sample(horizon: int) -> ValueError:
+    return ValueError(f"the buffer holds no sub-trajectory of {horizon} transitions yet")
