@@ -4,6 +4,7 @@ import csv
 import dataclasses
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -123,6 +124,31 @@ def test_rerun_skips_finished_jobs(tiny_run, capsys):
     assert _leaderboard(tiny_run) == 0
     assert "2 finished already (skipped), 0 to run" in capsys.readouterr().out
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # nothing ran, nothing rewritten
+
+
+def test_video_is_recorded_for_finished_jobs_and_a_failed_one_fails_no_job(
+    tiny_run, tmp_path, capsys
+):
+    from hwm_zoo.leaderboard.status import format_status, sweep_status
+
+    out = tmp_path / "tiny"
+    shutil.copytree(tiny_run, out)
+    for path in (out / JOB).glob("checkpoint.*"):  # tdmpc2's video cannot load its agent
+        path.unlink()
+    assert _leaderboard(out, "--workers", "1", "--video") == 0  # a missing video fails no job
+    printed = capsys.readouterr().out
+    assert "[tdmpc2/stand/seed0] finished" in printed and "no video (" in printed
+    assert (out / "ppo" / "stand" / "seed0" / "eval.mp4").stat().st_size > 1000
+    assert "Traceback" in (out / JOB / "video_error.txt").read_text()
+    assert not (out / JOB / "error.txt").exists()
+    jobs = plan_jobs(with_choices(load_preset("tiny"), video=True), out)
+    rows = sweep_status(jobs)
+    assert [r["state"] for r in rows] == ["finished", "to record"]
+    assert format_status(rows, threads=1).endswith("0 env steps left; 1 video to record.")
+    assert [r["state"] for r in sweep_status(plan_jobs(load_preset("tiny"), out))] == [
+        "finished",
+        "finished",
+    ]
 
 
 def test_ray_backend_runs_the_tiny_preset_with_the_same_results(tiny_run, tmp_path):

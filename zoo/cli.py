@@ -433,7 +433,11 @@ def _add_leaderboard(sub: argparse._SubParsersAction) -> None:
         help="local backend: parallel jobs (default: CPU cores / threads per job)",
     )
     p.add_argument("--out", help="results folder (default: results/<preset>)")
-    p.add_argument("--video", action="store_true", help="record eval.mp4 for every job")
+    p.add_argument(
+        "--video",
+        action=argparse.BooleanOptionalAction,
+        help="record (or not) eval.mp4 for every job (default: the preset's video setting)",
+    )
     only = p.add_mutually_exclusive_group()
     only.add_argument(
         "--table-only",
@@ -497,7 +501,7 @@ def _leaderboard(args: argparse.Namespace) -> int:
             tasks=_names(args.tasks),
             seeds=args.seeds,
             steps=args.steps,
-            video=args.video or None,
+            video=args.video,
         )
         if args.status:
             return _status(preset, args.out)

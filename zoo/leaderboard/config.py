@@ -346,16 +346,18 @@ class Job:
         path = self.folder / "result.json"
         return json.loads(path.read_text()) if path.is_file() else None
 
-    def done(self) -> bool:
-        """Finished at this budget, its last evaluation over the episodes asked for (and
-        recorded, when a video is asked for)."""
+    def evaluated(self) -> bool:
+        """Finished at this budget, its last evaluation over the episodes asked for (a finished
+        job short of its final episodes is not: run_job evaluates it again)."""
         from hwm_zoo.train import evaluated_enough
 
         record = self.record()
         finished = bool(record and record.get("finished") and record.get("steps") == self.steps)
-        # a finished job short of its final episodes is not done: run_job evaluates it again
-        finished = finished and evaluated_enough(self.folder, self.final_eval_episodes)
-        return finished and (not self.video or (self.folder / "eval.mp4").is_file())
+        return finished and evaluated_enough(self.folder, self.final_eval_episodes)
+
+    def done(self) -> bool:
+        """Evaluated, and recorded when a video is asked for."""
+        return self.evaluated() and (not self.video or (self.folder / "eval.mp4").is_file())
 
 
 def job_overrides(preset: Preset, entry: Entry, task: str) -> dict[str, Any]:

@@ -60,14 +60,20 @@ def execute(job: Job) -> Outcome:
             checkpoint_every=job.checkpoint_every,
             log=report,
         )
-        if job.video:
-            record_video(job.agent, job.env_id, job.folder)
     except RunLockedError as err:  # another process runs this job: leave its folder alone
         return _outcome(job, "failed", started, str(err))
     except Exception as err:
         atomic_write_text(job.folder / "error.txt", traceback.format_exc())
         return _outcome(job, "failed", started, f"{type(err).__name__}: {err}")
     (job.folder / "error.txt").unlink(missing_ok=True)
+    if job.video:  # a video that fails (no EGL, say) does not fail the training it shows
+        try:
+            record_video(job.agent, job.env_id, job.folder)
+        except Exception as err:
+            atomic_write_text(job.folder / "video_error.txt", traceback.format_exc())
+            error = f"no video ({type(err).__name__}: {err}; a rerun records it)"
+            return _outcome(job, "finished", started, error)
+        (job.folder / "video_error.txt").unlink(missing_ok=True)
     return _outcome(job, "finished", started)
 
 

@@ -21,7 +21,15 @@ from hwm_agents.common.checkpoint import run_locked
 from hwm_zoo.leaderboard.config import Job, steps_text
 from hwm_zoo.leaderboard.table import read_run
 
-STATES = ("finished", "to evaluate again", "running", "stopped", "failed", "not started")
+STATES = (
+    "finished",
+    "to evaluate again",
+    "to record",
+    "running",
+    "stopped",
+    "failed",
+    "not started",
+)
 
 
 def seed_phase_end(job: Job) -> int | None:
@@ -46,7 +54,9 @@ def job_status(job: Job) -> dict[str, Any]:
     run = read_run(job)
     done = run["steps_done"]  # 0 for a job not started
     if run["status"] == "finished":
-        state = "finished" if job.done() else "to evaluate again"
+        state = (
+            "finished" if job.done() else "to record" if job.evaluated() else "to evaluate again"
+        )
     elif run_locked(job.folder):
         state = "running"
     else:
@@ -111,6 +121,8 @@ def _estimate_cells(row: dict[str, Any]) -> tuple[str, str]:
     measures (an evaluation's cost is not logged apart from training's)."""
     if row["state"] == "to evaluate again":
         return "final eval", ""
+    if row["state"] == "to record":
+        return "video", ""
     if not row["steps_left"]:
         return "", ""
     if row["hours_left"] is None:
@@ -151,7 +163,7 @@ def _plural(n: int, noun: str) -> str:
 
 def _work_left(rows: list[dict[str, Any]], threads: int) -> str:
     """The totals: env steps left, the hours they take at the paces known, the jobs with no
-    pace and the finished jobs to evaluate again."""
+    pace, the finished jobs to evaluate again and the videos to record."""
     left = [r for r in rows if r["steps_left"]]
     known = [r["hours_left"] for r in left if r["hours_left"] is not None]
     parts = [f"{steps_text(sum(r['steps_left'] for r in left))} env steps left"]
@@ -167,4 +179,7 @@ def _work_left(rows: list[dict[str, Any]], threads: int) -> str:
     again = sum(r["state"] == "to evaluate again" for r in rows)
     if again:
         parts.append(f"{_plural(again, 'finished job')} to evaluate again")
+    videos = sum(r["state"] == "to record" for r in rows)
+    if videos:
+        parts.append(f"{_plural(videos, 'video')} to record")
     return "; ".join(parts) + "."

@@ -15,6 +15,8 @@ steps: {default: 2000, sac: 20000, ppo: 50000}
 eval_every: {default: 500, sac: 5000, ppo: 10000}
 eval_episodes: 2
 threads_per_job: 1
+# an eval.mp4 of one evaluation episode per job (needs headless rendering: MUJOCO_GL=egl)
+video: true
 reference_experts: true
 # the experts composed by the MetaWorld plan, without learning (a few evaluation episodes)
 reference_plan: true
