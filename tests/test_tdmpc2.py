@@ -228,6 +228,14 @@ def test_update_changes_weights_and_reports_losses():
     assert changed > len(before) // 2
 
 
+def test_an_evaluation_inside_an_episode_keeps_its_warm_start():
+    agent = TDMPC2(pendulum(), **{**TINY, "seed_steps": 20, "pretrain_updates": 1})
+    agent.learn(30)  # mid-episode (Pendulum's are 200 steps), planning since step 20
+    warm_start = agent._prev_mean.clone()
+    agent.evaluate(pendulum(), episodes=1)
+    assert torch.equal(agent._prev_mean, warm_start)  # the training episode's own last plan
+
+
 def test_terminations_reach_the_buffer_on_a_falling_humanoid():
     env = gym.make("HWM-Stand-v0")
     agent = TDMPC2(env, **{**TINY, "seed_steps": 10_000, "mpc": False})

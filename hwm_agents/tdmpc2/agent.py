@@ -33,6 +33,7 @@ from hwm_agents.common.checkpoint import (
 )
 from hwm_agents.common.config import from_dict, to_dict
 from hwm_agents.common.device import resolve_device, seed_everything, warn_if_bf16_is_emulated
+from hwm_agents.common.evaluation import EvalResult
 from hwm_agents.common.loop import ReplayAgent
 from hwm_agents.common.math import RunningScale, TwoHot, soft_ce
 from hwm_agents.tdmpc2.config import TDMPC2Config
@@ -165,6 +166,19 @@ class TDMPC2(ReplayAgent):
     # --- planning -------------------------------------------------------------------------------
     def reset(self) -> None:
         self._prev_mean = None
+
+    def evaluate(
+        self, env: gym.Env, episodes: int = 10, seed: int = 0, deterministic: bool = True
+    ) -> EvalResult:
+        """`Agent.evaluate`, keeping the warm start of the training episode it may interrupt
+        (`learn` stops at exact step counts, mid-episode): the official loop evaluates at
+        episode boundaries, so its next training step shifts its own last plan, not an
+        evaluation episode's."""
+        warm_start = self._prev_mean
+        try:
+            return super().evaluate(env, episodes, seed, deterministic)
+        finally:
+            self._prev_mean = warm_start
 
     def _estimate_value(
         self, z: torch.Tensor, actions: torch.Tensor, pi_noise: torch.Tensor, members: torch.Tensor
