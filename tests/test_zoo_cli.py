@@ -82,13 +82,12 @@ def test_train_job_evaluates_checkpoints_resumes_and_skips(tmp_path, capsys):
     assert main(other_env) == 2
     assert "holds a run of tdmpc2 on Pendulum-v1" in capsys.readouterr().err
     assert _contents(out) == files
-    for path in out.glob("checkpoint.*"):  # a lost checkpoint: the job starts over, cleanly
+    for path in out.glob("checkpoint.*"):  # a lost checkpoint: refused, the run's logs kept
         path.unlink()
-    assert main([*args, "--steps", "100"]) == 0
-    assert [int(r["step"]) for r in _rows(out / "eval.csv")] == [0, 100]
-    fresh = json.loads((out / "result.json").read_text())
-    assert len(fresh["segments"]) == 1  # and its clock starts at 0, not at the lost run's
-    assert fresh["wall_s"] == pytest.approx(fresh["segments"][0]["wall_s"], abs=0.2)
+    files = _contents(out)
+    assert main([*args, "--steps", "400"]) == 2
+    assert "recorded to step 300, but its checkpoint is gone" in capsys.readouterr().err
+    assert _contents(out) == files
 
 
 def test_train_records_the_final_agents_episode_with_video(tmp_path, capsys, monkeypatch):
@@ -194,6 +193,7 @@ def test_train_job_errors_are_clear(tmp_path, capsys):
         == 2
     )
     assert "did you mean horizon" in capsys.readouterr().err
+    assert not Path(out).exists()  # refused before anything was written: no folder left
     assert main(["train", "tdmpc2", "Pendulum-v1", "--steps", "0", "--out", out]) == 2
     zero = ["--final-eval-episodes", "0"]
     assert main(["train", "tdmpc2", "Pendulum-v1", "--steps", "10", "--out", out, *zero]) == 2

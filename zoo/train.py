@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -62,8 +63,15 @@ def run_job(
             "steps, eval_every, eval_episodes, final_eval_episodes and checkpoint_every must be "
             "integers >= 1"
         )
-    with run_lock(out):
-        return _run_job(agent_name, env_id, steps, Path(out), **options)
+    out = Path(out)
+    fresh = not out.exists()
+    try:
+        with run_lock(out):
+            return _run_job(agent_name, env_id, steps, out, **options)
+    except BaseException:
+        if fresh and [p.name for p in out.iterdir()] == [".lock"]:  # refused before writing
+            shutil.rmtree(out)
+        raise
 
 
 def _run_job(
@@ -95,9 +103,16 @@ def _run_job(
                 return evaluate_again(agent_name, env_id, out, record, final_eval_episodes, log)
             log(f"{out}: finished already, skipped")
             return record
+    ckpt = out / "checkpoint"
+    if result_path.is_file() and not checkpoint_exists(ckpt):  # (a record is only written
+        # beside a checkpoint) starting over would replace the recorded run's logs by another's
+        raise ValueError(
+            f"{out}: holds a run recorded to step {record.get('num_timesteps')}, but its "
+            "checkpoint is gone, so it cannot resume; choose another --out (or remove the folder "
+            "to start over)"
+        )
     cls = agent_class(agent_name)
     env, eval_env = gym.make(env_id), gym.make(env_id)
-    ckpt = out / "checkpoint"
     if checkpoint_exists(ckpt):
         agent: Agent = cls.load(ckpt, env)
         if agent.num_timesteps > steps:
@@ -112,7 +127,7 @@ def _run_job(
         previous = json.loads(result_path.read_text()) if result_path.is_file() else {}
         wall = float(previous.get("wall_s", 0.0))
         segments = earlier_segments(previous, agent.num_timesteps)
-    else:  # a fresh start: logs of a run whose checkpoint is gone would mix two runs
+    else:  # a fresh start: logs of a run killed before its first checkpoint would mix two runs
         agent = cls(env, seed=seed, **values)
         for name in (*LOGS, "result.json", "curve.png"):
             (out / name).unlink(missing_ok=True)
