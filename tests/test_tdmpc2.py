@@ -85,6 +85,14 @@ def test_parameter_count_of_the_5m_model():
     assert round(params / 1e6, 2) == 4.96  # the reference's count for cheetah (obs 17, A 6)
 
 
+def test_one_encoder_layer_keeps_a_hidden_layer_as_the_official_encoder():
+    agent = TDMPC2(pendulum(), **{**TINY, "num_enc_layers": 1})
+    widths = [
+        m.out_features for m in agent.model.encoder.modules() if isinstance(m, torch.nn.Linear)
+    ]
+    assert widths == [TINY["enc_dim"], TINY["latent_dim"]]  # max(num_enc_layers - 1, 1) hidden
+
+
 def test_q_member_subsets_match_the_full_ensemble():
     agent = TDMPC2(pendulum(), model_size="5M", mlp_dim=64, latent_dim=32, enc_dim=32)
     for w in agent.model.Qs.weights:  # non-zero weights so members differ

@@ -166,7 +166,7 @@ class WorldModel(nn.Module):
         super().__init__()
         self.cfg, self.action_dim = cfg, action_dim
         latent, hidden = cfg.latent_dim, cfg.mlp_dim
-        enc_hidden = [cfg.enc_dim] * (cfg.num_enc_layers - 1)
+        enc_hidden = [cfg.enc_dim] * max(cfg.num_enc_layers - 1, 1)  # as the official layers.enc
         self.encoder = mlp(obs_dim, enc_hidden, latent, SimNorm(cfg.simnorm_dim))
         self.dynamics = mlp(latent + action_dim, [hidden, hidden], latent, SimNorm(cfg.simnorm_dim))
         self.reward = mlp(latent + action_dim, [hidden, hidden], cfg.num_bins)
