@@ -124,6 +124,14 @@ def test_rerun_skips_finished_jobs(tiny_run, capsys):
     assert _leaderboard(tiny_run) == 0
     assert "2 finished already (skipped), 0 to run" in capsys.readouterr().out
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # nothing ran, nothing rewritten
+    assert _leaderboard(tiny_run, "--table-only") == 0
+    assert "| task | metric | ppo | tdmpc2 |" in capsys.readouterr().out
+
+
+def test_table_only_on_a_folder_without_runs_is_an_error(tmp_path, capsys):
+    assert _leaderboard(tmp_path / "typo", "--table-only") == 2
+    assert "holds no job of this sweep" in capsys.readouterr().err
+    assert not (tmp_path / "typo").exists()
 
 
 def test_video_is_recorded_for_finished_jobs_and_a_failed_one_fails_no_job(

@@ -160,6 +160,8 @@ def run_leaderboard(
         raise LeaderboardError(f"--workers must be >= 1, got {workers}")
     out = sweep_folder(preset, out)
     jobs = plan_jobs(preset, out)
+    if not run and not any(job.folder.is_dir() for job in jobs):  # a mistyped --out, say
+        raise LeaderboardError(f"{out}: holds no job of this sweep; nothing to tabulate")
     todo = [job for job in jobs if not job.done()] if run else []
     log(budget_text(preset))
     if run:
