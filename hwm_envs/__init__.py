@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from hwm_envs.registration import ENV_IDS, make_task_env
+from hwm_envs.registration import ENV_IDS, entry_point, make_task_env
 
 __all__ = ["ENV_IDS", "make_task_env"]
 
@@ -19,8 +19,7 @@ for _env_id, (_task, _bar) in ENV_IDS.items():
     if _env_id not in registry:
         register(
             id=_env_id,
-            entry_point="hwm_envs.registration:make_task_env",
-            kwargs={"task_name": _task},
+            entry_point=entry_point(_task),  # binds the task: see TaskEnvFactory
             max_episode_steps=1000,
             reward_threshold=_bar,
             # The passive checker costs a few us per step; tests run check_env instead.

@@ -11,10 +11,12 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
+from gymnasium.error import ResetNeeded
 
 from hwm_envs.instructions import PARAPHRASES, default_instruction
 from hwm_envs.robot import PROPRIO_SIZE, Robot
 from hwm_envs.tasks.base import Task
+from hwm_envs.validation import check_real
 
 ASSETS = Path(__file__).parent / "assets"
 FRAME_SKIP = 10  # 10 x 2 ms physics steps per action: 50 Hz control, as HumanoidBench
@@ -45,7 +47,10 @@ class HWMEnv(MujocoEnv):
         reset_noise_scale: half-width of the uniform noise added to every robot qpos at reset.
         render_mode: None (no renderer is created) or "rgb_array" (headless with MUJOCO_GL=egl).
         width, height: rendered frame size.
-        camera_name: camera to render from; "track" follows the robot's centre of mass.
+        camera_name: camera to render from, one of the scene's (ValueError otherwise); "track"
+            follows the robot's centre of mass.
+
+    `step` before the first `reset` raises gymnasium's `ResetNeeded`.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -70,14 +75,12 @@ class HWMEnv(MujocoEnv):
             )
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if not 0 <= reset_noise_scale < math.inf:
-            raise ValueError(f"reset_noise_scale must be finite and >= 0, got {reset_noise_scale}")
         for label, size in (("width", width), ("height", height)):
             if isinstance(size, bool) or not isinstance(size, int) or size < 1:
                 raise ValueError(f"{label} must be a positive int, got {size!r}")
         self.task = task
         self.instruction_mode = instruction_mode
-        self.reset_noise_scale = float(reset_noise_scale)
+        self.reset_noise_scale = check_real("reset_noise_scale", reset_noise_scale, "non-negative")
         self.success_bar = float(task.success_bar)
 
         sizes = (("proprio", PROPRIO_SIZE), *task.obs_parts)
@@ -96,6 +99,13 @@ class HWMEnv(MujocoEnv):
             height=height,
             camera_name=camera_name if render_mode else None,
         )
+        cameras = [self.model.camera(i).name for i in range(self.model.ncam)]
+        if camera_name not in cameras:
+            # Gymnasium's renderer would fall back to the free camera without a word.
+            self.close()
+            raise ValueError(
+                f"camera_name must be one of the scene's cameras {cameras}, got {camera_name!r}"
+            )
         if render_mode is None:
             self.mujoco_renderer.close()
             self.mujoco_renderer = None  # HumanoidBench creates one anyway; we do not.
@@ -107,6 +117,10 @@ class HWMEnv(MujocoEnv):
         self._last_obs = np.zeros(start, dtype=np.float32)
         self.instruction = default_instruction(task.name)
         self._episode_return = 0.0
+        # Set by reset: the fatal-warning counts a step compares against (None: not reset yet)
+        # and the reward terms at 0, the info of a step that blew up.
+        self._warning_counts: list[int] | None = None
+        self._zero_terms: dict[str, float] = {}
 
     # --- Gymnasium API -------------------------------------------------------------------------
 
@@ -151,16 +165,21 @@ class HWMEnv(MujocoEnv):
         mujoco.mj_forward(self.model, self.data)
         self._update_derived()
         self._warning_counts = self._fatal_warning_counts()
+        self._zero_terms = dict.fromkeys(self.task.reward(self.data, self.robot)[1], 0.0)
         return self._observation()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._warning_counts is None:
+            raise ResetNeeded("call reset() before step(): the episode has not started")
         ctrl = self.robot.action_to_ctrl(self._validate_action(action))
         self.task.before_step(self.model, self.data)
         self.data.ctrl[:] = ctrl
         mujoco.mj_step(self.model, self.data, nstep=FRAME_SKIP)
         error = self._physics_error()
         if error is not None:
+            # The keys of a normal step (every reward term, at 0), so that loggers see one schema.
             info = {
+                **self._zero_terms,
                 "physics_error": error,
                 "instruction": self.instruction,
                 "is_success": bool(self._episode_return >= self.success_bar),

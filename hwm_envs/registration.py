@@ -1,4 +1,4 @@
-"""The registered ids and the factory `gym.make` calls for them."""
+"""The registered ids and the factories `gym.make` calls for them."""
 
 from __future__ import annotations
 
@@ -32,7 +32,8 @@ def make_task_env(task_name: str, **kwargs: Any) -> HWMEnv:
 
     Env keywords: action_map, instruction_mode, reset_noise_scale, render_mode, width, height,
     camera_name. Every other keyword must be a constructor argument of the task (its reward
-    constants, e.g. `move_speed` for walk); anything else raises TypeError naming it.
+    constants, e.g. `move_speed` for walk); anything else raises TypeError naming it. `gym.make`
+    reaches it through the id's `TaskEnvFactory`, which fixes `task_name`.
     """
     if task_name not in TASKS:
         raise ValueError(f"unknown HWM task {task_name!r}; known: {sorted(TASKS)}")
@@ -48,6 +49,46 @@ def make_task_env(task_name: str, **kwargs: Any) -> HWMEnv:
     env_kwargs = {k: v for k, v in kwargs.items() if k in _ENV_KWARGS}
     task_kwargs = {k: v for k, v in kwargs.items() if k not in _ENV_KWARGS}
     return HWMEnv(task_cls(**task_kwargs), **env_kwargs)
+
+
+class TaskEnvFactory:
+    """The entry point of one registered id: `make_task_env` with the id's task bound.
+
+    The task is bound here rather than registered as `kwargs={"task_name": ...}`, because
+    `gym.make` merges the caller's keywords over the registered ones: `gym.make("HWM-Walk-v0",
+    task_name="door")` would build a door env under the walk id. A string entry point naming a
+    module attribute (below) keeps `env.spec` picklable and JSON-serialisable.
+    """
+
+    def __init__(self, task_name: str) -> None:
+        if task_name not in TASKS:
+            raise ValueError(f"unknown HWM task {task_name!r}; known: {sorted(TASKS)}")
+        self.task_name = task_name
+
+    def __call__(self, **kwargs: Any) -> HWMEnv:
+        if "task_name" in kwargs:
+            raise TypeError(
+                f"HWM-{self.task_name.capitalize()}-v0 always builds the {self.task_name!r} task; "
+                f"got task_name={kwargs['task_name']!r}: make that task's id instead "
+                f"(one of {sorted(ENV_IDS)})"
+            )
+        return make_task_env(self.task_name, **kwargs)
+
+    def __repr__(self) -> str:
+        return f"TaskEnvFactory({self.task_name!r})"
+
+
+# One per task, named by `entry_point` (a test checks that every task has one).
+make_stand_env = TaskEnvFactory("stand")
+make_walk_env = TaskEnvFactory("walk")
+make_run_env = TaskEnvFactory("run")
+make_reach_env = TaskEnvFactory("reach")
+make_door_env = TaskEnvFactory("door")
+
+
+def entry_point(task_name: str) -> str:
+    """The `module:attribute` entry point that `hwm_envs` registers for `task_name`."""
+    return f"{__name__}:make_{task_name}_env"
 
 
 def _task_of(env_id: str) -> type[Task]:

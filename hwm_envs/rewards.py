@@ -28,10 +28,13 @@ def _sigmoid(d: np.ndarray, value_at_margin: float, kind: str) -> np.ndarray:
     v = value_at_margin
     if kind == "gaussian":
         return np.exp(np.square(d) * math.log(v))  # = exp(-0.5 (d sqrt(-2 ln v))^2)
+    # linear and quadratic as dm_control writes them, "1 - s where s < 1, else 0": a NaN d gives 0.
     if kind == "linear":
-        return np.maximum(1.0 - d * (1.0 - v), 0.0)
+        s = d * (1.0 - v)
+        return np.where(s < 1.0, 1.0 - s, 0.0)
     if kind == "quadratic":
-        return np.maximum(1.0 - np.square(d) * (1.0 - v), 0.0)
+        s = np.square(d) * (1.0 - v)
+        return np.where(s < 1.0, 1.0 - s, 0.0)
     if kind == "hyperbolic":
         return 1.0 / np.cosh(d * math.acosh(1.0 / v))
     if kind == "long_tail":
@@ -52,9 +55,11 @@ def _sigmoid_scalar(d: float, v: float, kind: str) -> float:
     if kind == "gaussian":
         return math.exp(d * d * math.log(v))  # = exp(-0.5 (d sqrt(-2 ln v))^2)
     if kind == "linear":
-        return max(1.0 - d * (1.0 - v), 0.0)
+        s = d * (1.0 - v)
+        return 1.0 - s if s < 1.0 else 0.0
     if kind == "quadratic":
-        return max(1.0 - d * d * (1.0 - v), 0.0)
+        s = d * d * (1.0 - v)
+        return 1.0 - s if s < 1.0 else 0.0
     return float(_sigmoid(np.float64(d), v, kind))
 
 
@@ -69,12 +74,14 @@ def tolerance(
 
     With `margin == 0` the result is 1 inside and 0 outside; otherwise the distance is measured in
     units of `margin` and shaped by `sigmoid`, so that it equals `value_at_margin` one margin away.
-    Same contract and numbers as dm_control's `rewards.tolerance`; a float in gives a float out.
+    Same contract and numbers as dm_control's `rewards.tolerance`, non-finite x included (an
+    infinite x on an infinite bound is inside; a NaN x gives 0 with margin 0 and the linear,
+    quadratic and cosine sigmoids, NaN with the others); a float in gives a float out.
     """
     lower, upper = bounds
     if lower > upper:
         raise ValueError(f"lower bound {lower} must not exceed upper bound {upper}")
-    if margin < 0:
+    if not margin >= 0:  # (NaN too)
         raise ValueError(f"margin must be non-negative, got {margin}")
     if sigmoid not in _SIGMOIDS:
         raise ValueError(f"unknown sigmoid {sigmoid!r}; choose one of {_SIGMOIDS}")
@@ -83,14 +90,18 @@ def tolerance(
     lowest_ok = value_at_margin >= 0.0 if zero_ok else value_at_margin > 0.0
     if margin > 0 and not (lowest_ok and value_at_margin < 1.0):
         raise ValueError(f"value_at_margin={value_at_margin} is out of range for {sigmoid!r}")
-    # Distance outside the bounds (<= 0 inside); every sigmoid is 1 at distance 0.
+    # Distance outside the bounds (<= 0 inside); every sigmoid is 1 at distance 0. Inside is
+    # tested as such (not by the distance's sign) and fmax skips NaN: an infinite x on an infinite
+    # bound makes one difference inf - inf = NaN.
     if isinstance(x, (float, int, np.floating, np.integer)):
-        outside = max(lower - x, x - upper)
+        if lower <= x <= upper:
+            return 1.0
+        outside = max(lower - x, x - upper)  # no NaN here unless x is NaN
         if margin == 0:
-            return 1.0 if outside <= 0 else 0.0
+            return 0.0
         return _sigmoid_scalar(max(outside, 0.0) / margin, value_at_margin, sigmoid)
     x = np.asarray(x, dtype=np.float64)
-    outside = np.maximum(lower - x, x - upper)
+    outside = np.fmax(lower - x, x - upper)
     if margin == 0:
         return np.where(outside <= 0, 1.0, 0.0)
     return _sigmoid(np.maximum(outside, 0.0) * (1.0 / margin), value_at_margin, sigmoid)

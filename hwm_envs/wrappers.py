@@ -11,15 +11,20 @@ import numpy as np
 from gymnasium import spaces
 
 MAX_INSTRUCTION_LENGTH = 256
+# The characters of the raw-text instruction space: printable ASCII, chr(32) (space) to chr(126).
+INSTRUCTION_CHARSET = "".join(chr(c) for c in range(32, 127))
 
 
 class InstructionObservation(gym.ObservationWrapper):
     """Adds the episode's instruction to the observation: `Dict(state=Box, instruction=...)`.
 
-    Without `embed`, the instruction is the raw string (`spaces.Text`); with `embed`, a callable
-    mapping a string to a fixed-size vector (e.g. a sentence encoder), it is that vector
-    (`Box(embedding_dim)`). Embeddings are cached per distinct instruction string, since the
-    instruction changes only at reset. SB3 rejects `spaces.Text`; use `embed` there.
+    Without `embed`, the instruction is the raw string in `spaces.Text` (1 to 256 printable
+    ASCII characters); an instruction outside that space (e.g. "Öffne die Tür", a newline, 257
+    characters) raises ValueError when it is set, so that every observation lies in the declared
+    space. With `embed`, a callable mapping a string to a fixed-size vector (e.g. a sentence
+    encoder), it is that vector (`Box(embedding_dim)`) and any text goes. Embeddings are cached
+    per distinct instruction string, since the instruction changes only at reset. SB3 rejects
+    `spaces.Text`; use `embed` there.
     """
 
     def __init__(
@@ -35,12 +40,12 @@ class InstructionObservation(gym.ObservationWrapper):
             )
         self._embed = embed
         self._cache: dict[str, np.ndarray] = {}
+        self._checked_text: str | None = None  # the last instruction found inside the Text space
         if embed is None:
             if embedding_dim is not None:
                 raise ValueError("embedding_dim is only meaningful together with embed")
-            charset = "".join(chr(c) for c in range(32, 127))
             instruction_space: spaces.Space = spaces.Text(
-                max_length=MAX_INSTRUCTION_LENGTH, min_length=1, charset=charset
+                max_length=MAX_INSTRUCTION_LENGTH, min_length=1, charset=INSTRUCTION_CHARSET
             )
         else:
             if not callable(embed):
@@ -55,8 +60,33 @@ class InstructionObservation(gym.ObservationWrapper):
             {"state": env.observation_space, "instruction": instruction_space}
         )
 
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
+        text = options.get("instruction") if isinstance(options, dict) else None
+        if isinstance(text, str):
+            self._check_text(text)  # before the env resets, so a refused one changes nothing
+        return super().reset(seed=seed, options=options)
+
     def _instruction(self) -> str:
         return self.env.unwrapped.instruction
+
+    def _check_text(self, text: str) -> None:
+        """Raises ValueError unless `text` lies in the Text instruction space (no-op with embed)."""
+        if self._embed is not None or text is self._checked_text:
+            return
+        if self.observation_space["instruction"].contains(text):
+            self._checked_text = text
+            return
+        bad = sorted(set(text) - set(INSTRUCTION_CHARSET))
+        shown = repr(text) if len(text) <= 80 else f"{text[:80]!r}..."
+        raise ValueError(
+            f"instruction {shown} is outside the observation space Text(1 to "
+            f"{MAX_INSTRUCTION_LENGTH} printable ASCII characters, chr(32) to chr(126)): it has "
+            f"{len(text)} characters"
+            + (f", and characters {bad} outside that set" if bad else "")
+            + "; InstructionObservation(env, embed=...) takes any text"
+        )
 
     def _embedding(self, text: str) -> np.ndarray:
         if text not in self._cache:
@@ -69,7 +99,8 @@ class InstructionObservation(gym.ObservationWrapper):
     def observation(self, observation: np.ndarray) -> dict[str, Any]:
         text = self._instruction()
         if self._embed is None:
-            return {"state": observation, "instruction": text[:MAX_INSTRUCTION_LENGTH]}
+            self._check_text(text)  # also catches an instruction set on the env directly
+            return {"state": observation, "instruction": text}
         return {"state": observation, "instruction": self._embedding(text)}
 
 

@@ -3,7 +3,8 @@
 As in dm_control's composer, the robot is separate from the task: `HWMEnv` owns the simulation
 and the robot, a `Task` owns the scene file, its extra observation parts, the reward with its
 named constants, termination, success bar, plan targets and predicates. Every reward term is
-returned by name so that it can go into `info`.
+returned by name so that it can go into `info`. Each task checks its constants in `__init__` with
+`hwm_envs.validation`, so that a NaN or wrong-signed one fails at construction, not mid-run.
 """
 
 from __future__ import annotations

@@ -15,6 +15,7 @@ import numpy as np
 from hwm_envs import rewards
 from hwm_envs.robot import Robot
 from hwm_envs.tasks.base import Task, upright_predicate
+from hwm_envs.validation import check_real
 
 # Where the robot must get to: HumanoidBench's passage term is full at imu x >= 1.2 m.
 PASSAGE_X = 1.2
@@ -53,26 +54,28 @@ class Door(Task):
         near_handle_distance: float = 0.25,
         proximity_height: float = 0.0,
     ) -> None:
-        if not 0.0 < latch_angle < 1.4:
+        self.latch_angle = check_real("latch_angle", latch_angle)
+        if not 0.0 < self.latch_angle < 1.4:
             raise ValueError(f"latch_angle must lie in (0, 1.4) rad, got {latch_angle}")
-        if not 0.0 < door_ajar_angle <= door_open_angle:
+        self.door_open_angle = check_real("door_open_angle", door_open_angle, "positive")
+        self.door_ajar_angle = check_real("door_ajar_angle", door_ajar_angle)
+        if not 0.0 < self.door_ajar_angle <= self.door_open_angle:
             raise ValueError(
                 f"door_ajar_angle must lie in (0, door_open_angle={door_open_angle}] rad, "
                 f"got {door_ajar_angle}"
             )
-        if not (np.isfinite(proximity_height) and abs(proximity_height) <= 0.5):
+        self.proximity_height = check_real("proximity_height", proximity_height)
+        if abs(self.proximity_height) > 0.5:
             raise ValueError(f"proximity_height must lie in [-0.5, 0.5] m, got {proximity_height}")
-        self.latch_angle = latch_angle
-        self.proximity_height = float(proximity_height)
-        self.stand_weight = stand_weight
-        self.door_open_weight = door_open_weight
-        self.handle_weight = handle_weight
-        self.proximity_weight = proximity_weight
-        self.passage_weight = passage_weight
-        self.termination_height = termination_height
-        self.door_open_angle = door_open_angle
-        self.door_ajar_angle = door_ajar_angle
-        self.near_handle_distance = near_handle_distance
+        self.stand_weight = check_real("stand_weight", stand_weight, "non-negative")
+        self.door_open_weight = check_real("door_open_weight", door_open_weight, "non-negative")
+        self.handle_weight = check_real("handle_weight", handle_weight, "non-negative")
+        self.proximity_weight = check_real("proximity_weight", proximity_weight, "non-negative")
+        self.passage_weight = check_real("passage_weight", passage_weight, "non-negative")
+        self.termination_height = check_real("termination_height", termination_height)
+        self.near_handle_distance = check_real(
+            "near_handle_distance", near_handle_distance, "positive"
+        )
 
     def bind(self, model: mujoco.MjModel, robot: Robot) -> None:
         door, handle = model.joint("door_hinge"), model.joint("door_handle_hinge")

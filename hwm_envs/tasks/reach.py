@@ -9,6 +9,7 @@ import numpy as np
 
 from hwm_envs.robot import Robot
 from hwm_envs.tasks.base import Task, upright_predicate
+from hwm_envs.validation import check_real, check_real_vector
 
 # HumanoidBench draws the goal from U([-2, -2, 0.2], [2, 2, 2.0]) in world coordinates.
 GOAL_LOW = (-2.0, -2.0, 0.2)
@@ -41,18 +42,16 @@ class Reach(Task):
         goal_bonus: float = 10.0,
         goal_distance: float = 0.05,
     ) -> None:
-        self.goal_low = np.asarray(goal_low, dtype=np.float64)
-        self.goal_high = np.asarray(goal_high, dtype=np.float64)
-        if self.goal_low.shape != (3,) or self.goal_high.shape != (3,):
-            raise ValueError("goal_low and goal_high must be 3-vectors (x, y, z)")
+        self.goal_low = check_real_vector("goal_low", goal_low, 3)
+        self.goal_high = check_real_vector("goal_high", goal_high, 3)
         if np.any(self.goal_low > self.goal_high):
             raise ValueError(f"goal_low {goal_low} must not exceed goal_high {goal_high}")
-        self.upright_weight = upright_weight
-        self.velocity_weight = velocity_weight
-        self.near_bonus = near_bonus
-        self.near_distance = near_distance
-        self.goal_bonus = goal_bonus
-        self.goal_distance = goal_distance
+        self.upright_weight = check_real("upright_weight", upright_weight, "non-negative")
+        self.velocity_weight = check_real("velocity_weight", velocity_weight, "non-negative")
+        self.near_bonus = check_real("near_bonus", near_bonus, "non-negative")
+        self.near_distance = check_real("near_distance", near_distance, "positive")
+        self.goal_bonus = check_real("goal_bonus", goal_bonus, "non-negative")
+        self.goal_distance = check_real("goal_distance", goal_distance, "positive")
         self.goal = (self.goal_low + self.goal_high) / 2
 
     def bind(self, model: mujoco.MjModel, robot: Robot) -> None:

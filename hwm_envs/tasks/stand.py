@@ -8,6 +8,7 @@ import numpy as np
 from hwm_envs import rewards
 from hwm_envs.robot import Robot
 from hwm_envs.tasks.base import Task
+from hwm_envs.validation import check_real
 
 
 class Stand(Task):
@@ -30,10 +31,10 @@ class Stand(Task):
         dont_move_margin: float = 2.0,
         termination_height: float = 0.2,
     ) -> None:
-        self.stand_height = stand_height
-        self.upright_margin = upright_margin
-        self.dont_move_margin = dont_move_margin
-        self.termination_height = termination_height
+        self.stand_height = check_real("stand_height", stand_height, "positive")
+        self.upright_margin = check_real("upright_margin", upright_margin, "non-negative")
+        self.dont_move_margin = check_real("dont_move_margin", dont_move_margin, "non-negative")
+        self.termination_height = check_real("termination_height", termination_height)
 
     def stand_terms(self, data: mujoco.MjData, robot: Robot) -> dict[str, float]:
         """The terms stand, walk and run share: standing, upright, small_control."""

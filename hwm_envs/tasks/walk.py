@@ -7,6 +7,7 @@ import mujoco
 from hwm_envs import rewards
 from hwm_envs.robot import Robot
 from hwm_envs.tasks.stand import Stand
+from hwm_envs.validation import check_real
 
 WALK_SPEED = 1.0
 RUN_SPEED = 5.0
@@ -29,8 +30,7 @@ class Walk(Stand):
         upright_margin: float = 1.9,
         termination_height: float = 0.2,
     ) -> None:
-        if move_speed <= 0:
-            raise ValueError(f"move_speed must be positive (use HWM-Stand for 0), got {move_speed}")
+        move_speed = check_real("move_speed", move_speed, "positive")  # 0: use HWM-Stand
         super().__init__(
             stand_height=stand_height,
             upright_margin=upright_margin,
