@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 import hwm_envs  # noqa: F401
+from hwm_agents.common.checkpoint import CheckpointError
 from hwm_agents.hierarchical import MetaWorldAgent
 from hwm_agents.hierarchical.gate import W_FLOOR, relative_entropy
 from hwm_zoo.train import EVAL_SEED
@@ -75,7 +76,10 @@ def main(argv: list[str] | None = None) -> None:
     if args.steps < 1 or args.episodes < 0 or any(c < 0 for c in args.coefs):
         parser.error("--steps must be >= 1, --episodes >= 0 and every coefficient >= 0")
     torch.set_num_threads(1)
-    agent = MetaWorldAgent.load(args.job / "checkpoint", gym.make(args.env))
+    try:  # a missing or foreign checkpoint: a usage error, not a traceback
+        agent = MetaWorldAgent.load(args.job / "checkpoint", gym.make(args.env))
+    except (CheckpointError, ValueError) as error:
+        parser.error(str(error))
     cfg = agent.cfg
     if agent.buffer.transitions == 0:
         raise SystemExit(f"{args.job}: the checkpoint holds no replay buffer")

@@ -36,6 +36,7 @@ import numpy as np
 import torch
 
 import hwm_envs  # noqa: F401
+from hwm_agents.common.checkpoint import CheckpointError
 from hwm_agents.common.config import ConfigError, parse_overrides
 from hwm_agents.common.evaluation import EvalResult, run_episodes
 from hwm_agents.hierarchical import MetaWorldAgent
@@ -207,7 +208,10 @@ def main(argv: list[str] | None = None) -> None:
     def make() -> gym.Env:
         return gym.make(args.env, max_episode_steps=args.max_episode_steps)
 
-    agent = MetaWorldAgent.load(args.job / "checkpoint", make())
+    try:  # a missing or foreign checkpoint: a usage error, not a traceback
+        agent = MetaWorldAgent.load(args.job / "checkpoint", make())
+    except (CheckpointError, ValueError) as error:
+        parser.error(str(error))
     try:
         agent.cfg = dataclasses.replace(agent.cfg, **parse_overrides(args.set))
     except (ConfigError, TypeError, ValueError) as error:

@@ -8,9 +8,38 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 RUNTIME_KEYS = ("threads", "device")  # may differ between the runs of one job folder
+
+
+class JobRecordError(ValueError):
+    """A `result.json` that is not a job record (truncated, edited, another file's)."""
+
+
+def read_job_record(path: str | Path) -> dict[str, Any] | None:
+    """The job record at `path` (a job folder's `result.json`), or None when there is none.
+
+    A corrupt one is refused with an error naming the file: skipping, resuming or tabulating
+    the job on a guess would report or extend the wrong run.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise JobRecordError(f"{path}: not a job record: invalid JSON ({err})") from None
+    if not isinstance(record, dict):
+        raise JobRecordError(
+            f"{path}: not a job record: a JSON {type(record).__name__}, not an object"
+        )
+    if not isinstance(record.get("overrides", {}), dict):
+        raise JobRecordError(
+            f"{path}: not a job record: 'overrides' is {record['overrides']!r}, not an object"
+        )
+    return record
 
 
 def comparable(overrides: Mapping[str, Any]) -> dict[str, Any]:

@@ -36,7 +36,7 @@ from hwm_agents.common.config import parse_overrides, to_dict
 from hwm_agents.common.logging import CSVLogger, last_row, replace_last_row, truncate_log
 from hwm_agents.common.provenance import provenance
 from hwm_agents.registry import agent_class
-from hwm_zoo.job_identity import comparable, job_mismatch
+from hwm_zoo.job_identity import comparable, job_mismatch, read_job_record
 
 EVAL_SEED = 1_000_000  # evaluation episodes never reuse training seeds
 # The per-step CSVs, each with how a resume at step n trims it: a row of train.csv or eval.csv
@@ -91,8 +91,8 @@ def _run_job(
 ) -> dict[str, Any]:
     values = parse_overrides(overrides) if isinstance(overrides, list) else dict(overrides or {})
     result_path = out / "result.json"
-    if result_path.is_file():
-        record = json.loads(result_path.read_text())
+    record = read_job_record(result_path)  # a corrupt one is refused, naming the file
+    if record is not None:
         if not comparable(values):  # no settings named: the folder's run keeps its own
             values = {**record.get("overrides", {}), **values}
         wrong = job_mismatch(record, agent_name, env_id, seed, values)
@@ -104,7 +104,7 @@ def _run_job(
             log(f"{out}: finished already, skipped")
             return record
     ckpt = out / "checkpoint"
-    if result_path.is_file() and not checkpoint_exists(ckpt):  # (a record is only written
+    if record is not None and not checkpoint_exists(ckpt):  # (a record is only written
         # beside a checkpoint) starting over would replace the recorded run's logs by another's
         raise ValueError(
             f"{out}: holds a run recorded to step {record.get('num_timesteps')}, but its "
@@ -124,7 +124,7 @@ def _run_job(
         for name, after_checkpoint in LOGS.items():
             truncate_log(out / name, agent.num_timesteps - after_checkpoint)
         log(f"{out}: resumed at step {agent.num_timesteps}")
-        previous = json.loads(result_path.read_text()) if result_path.is_file() else {}
+        previous = record or {}
         wall = float(previous.get("wall_s", 0.0))
         segments = earlier_segments(previous, agent.num_timesteps)
     else:  # a fresh start: logs of a run killed before its first checkpoint would mix two runs

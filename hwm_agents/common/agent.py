@@ -147,11 +147,12 @@ def read_agent_checkpoint(
             f"{sorted(unknown)}; other settings are fixed by the checkpoint"
         )
     tensors, meta = load_checkpoint(path)
+    # another agent's checkpoint lacks this one's `required` keys: name its kind instead
+    if "kind" in meta and meta["kind"] != kind:
+        raise ValueError(f"{path} is a {meta['kind']!r} checkpoint, not {kind!r}")
     missing = [key for key in ("kind", "obs_dim", "action_dim", *required) if key not in meta]
     if missing:
         raise CheckpointError(f"{path} is not an agent checkpoint: it lacks {missing}")
-    if meta["kind"] != kind:
-        raise ValueError(f"{path} is a {meta['kind']!r} checkpoint, not {kind!r}")
     dims, saved = check_box_env(env), (meta["obs_dim"], meta["action_dim"])
     if dims != tuple(saved):
         raise ValueError(

@@ -24,6 +24,7 @@ from safetensors.torch import load_file, save_file
 from hwm_agents.common.digest import CheckpointError, sha256_file  # re-exported
 
 FORMAT = "hwm-checkpoint/1"
+_HEX = "0123456789abcdef"  # sha256_file's hexdigest
 
 
 class RunLockedError(RuntimeError):
@@ -46,6 +47,17 @@ def run_lock(folder: str | os.PathLike[str]) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+@contextlib.contextmanager
+def restoring(path: str | os.PathLike[str]) -> Iterator[None]:
+    """Loading state into an agent rebuilt from the checkpoint at `path`: a state that does not
+    fit it (shapes or keys of a config edited by hand, say; the tensors' digest still holds)
+    becomes a CheckpointError naming the file instead of torch's traceback."""
+    try:
+        yield
+    except (RuntimeError, KeyError, ValueError) as err:
+        raise CheckpointError(f"{path} does not fit its own config: {err}") from None
 
 
 def run_locked(folder: str | os.PathLike[str]) -> bool:
@@ -140,6 +152,19 @@ def read_meta(path: str | os.PathLike[str]) -> dict[str, Any]:
     for key in ("tensors", "sha256", "meta"):
         if key not in record:
             raise CheckpointError(f"{json_path} lacks {key!r}")
+    tensors, digest, meta = record["tensors"], record["sha256"], record["meta"]
+    if not (isinstance(tensors, str) and tensors and Path(tensors).name == tensors):
+        raise CheckpointError(f"{json_path}: 'tensors' must be a file name, got {tensors!r}")
+    if not (isinstance(digest, str) and len(digest) == 64 and set(digest) <= set(_HEX)):
+        raise CheckpointError(f"{json_path}: 'sha256' must be 64 hex digits, got {digest!r}")
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"{json_path}: 'meta' must be a JSON object, got {meta!r}")
+    # the step counter every training checkpoint records (agents, expert runs) and resumes from
+    steps = meta.get("num_timesteps", 0)
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+        raise CheckpointError(
+            f"{json_path}: 'num_timesteps' must be a non-negative integer, got {steps!r}"
+        )
     return record
 
 

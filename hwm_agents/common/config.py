@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import types
 import typing
 from collections.abc import Iterable, Mapping
@@ -68,7 +69,9 @@ def _coerce(key: str, value: Any, annotation: Any) -> Any:
         return float(value)
     if annotation is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"config key {key!r}: expected an integer, got {value!r}")
+            whole = isinstance(value, float) and value.is_integer()  # 1e5 reads as 100000.0
+            hint = f" (write {int(value)})" if whole else ""
+            raise ConfigError(f"config key {key!r}: expected an integer, got {value!r}{hint}")
         return value
     if annotation is bool:
         if not isinstance(value, bool):
@@ -111,6 +114,32 @@ def from_dict(cls: type[C], values: Mapping[str, Any], *, where: str = "") -> C:
         raise ConfigError(f"{cls.__name__}: {err}") from None
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading `3e-4` and `1e5` as numbers as YAML 1.2 and Python do
+    (YAML 1.1 wants a dot and a signed exponent, `3.0e-4`, and makes `3e-4` a string)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def _load_yaml_text(text: str, where: str) -> Any:
+    """`text` parsed as YAML; a syntax error is a one-line ConfigError naming `where`."""
+    try:
+        return yaml.load(text, Loader=_Loader)  # a SafeLoader: builds plain data only
+    except yaml.YAMLError as err:
+        if isinstance(err, yaml.MarkedYAMLError) and err.problem_mark is not None:
+            mark = err.problem_mark
+            problem = ": ".join(p for p in (err.context, err.problem) if p)
+            detail = f"{problem} (line {mark.line + 1}, column {mark.column + 1})"
+        else:
+            detail = " ".join(str(err).split())
+        raise ConfigError(f"{where} is not valid YAML: {detail}") from None
+
+
 def parse_overrides(overrides: Iterable[str]) -> dict[str, Any]:
     """`["lr=3e-4", "mpc=false"]` → `{"lr": 3e-4, "mpc": False}` (values parsed as YAML)."""
     parsed: dict[str, Any] = {}
@@ -118,15 +147,17 @@ def parse_overrides(overrides: Iterable[str]) -> dict[str, Any]:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
             raise ConfigError(f"override {item!r} is not key=value")
-        parsed[key.strip()] = yaml.safe_load(text) if text.strip() else ""
+        value = _load_yaml_text(text, f"override {item!r}: its value") if text.strip() else ""
+        parsed[key.strip()] = value
     return parsed
 
 
 def load_yaml(path: str | Path) -> dict[str, Any]:
+    """The mapping of config keys in YAML file `path`."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"config file {path} does not exist")
-    data = yaml.safe_load(path.read_text()) or {}
+    data = _load_yaml_text(path.read_text(), f"config file {path}") or {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path} must hold a mapping of config keys, not {type(data).__name__}")
     return data

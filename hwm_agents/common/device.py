@@ -6,6 +6,7 @@ import random
 import warnings
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -56,11 +57,21 @@ def warn_if_bf16_is_emulated(bf16: bool, device: torch.device) -> None:
         )
 
 
+SEEDS = range(2**32)  # numpy's legacy seeding and SB3 take these; torch takes them too
+
+
+def check_seed(seed: Any) -> int:
+    """`seed` if it is an int in SEEDS; a ValueError saying so otherwise (a huge one would
+    fail later, inside numpy or torch, with an overflow message)."""
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed not in SEEDS:
+        raise ValueError(f"seed must be an integer in [0, 2**32), got {seed!r}")
+    return seed
+
+
 def seed_everything(seed: int) -> np.random.Generator:
     """Seed Python, numpy's and torch's global RNGs; returns a numpy Generator for the agent."""
-    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    check_seed(seed)
     random.seed(seed)
-    np.random.seed(seed % 2**32)
+    np.random.seed(seed)
     torch.manual_seed(seed)
     return np.random.default_rng(seed)

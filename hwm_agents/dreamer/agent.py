@@ -47,6 +47,7 @@ from hwm_agents.common.buffer import EpisodeReplayBuffer, SequenceBatch
 from hwm_agents.common.checkpoint import (
     load_optimizer_state,
     optimizer_state,
+    restoring,
     save_checkpoint,
 )
 from hwm_agents.common.config import from_dict, to_dict
@@ -358,7 +359,8 @@ class DreamerV3(ReplayAgent):
         """Rebuild from `save()`; `runtime` may change device/bf16/threads only."""
         tensors, meta = read_agent_checkpoint(path, KIND, env, runtime, RUNTIME_KEYS, ("config",))
         agent = cls(env, from_dict(DreamerConfig, {**meta["config"], **runtime}))
-        agent._restore(tensors, meta)
+        with restoring(path):
+            agent._restore(tensors, meta)
         return agent
 
     def _restore(self, tensors: dict[str, torch.Tensor], meta: dict[str, Any]) -> None:

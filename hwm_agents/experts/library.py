@@ -74,19 +74,40 @@ def write_manifest(root: str | Path | None = None, experts: Iterable[str] | None
     kept = {n for n in names if rewrite is not None and Path(n).parts[0] not in rewrite}
     for name in sorted(kept):
         _verify(root, name)
-    recorded = json.loads((root / MANIFEST).read_text())["sha256"] if kept else {}
+    recorded = _recorded(root) if kept else {}
     entries = {n: recorded[n] if n in kept else sha256_file(root / n) for n in names}
     manifest = root / MANIFEST
     atomic_write_text(manifest, json.dumps({"sha256": entries}, indent=1, sort_keys=True) + "\n")
     return manifest
 
 
-def _verify(root: Path, relative: str) -> None:
-    """Refuse library file `relative` unless the manifest lists it with its current sha256."""
+def _recorded(root: Path) -> dict[str, str]:
+    """The manifest's sha256 by library file, refusing a manifest that is missing or malformed
+    (an error naming it, not a bare JSON error: every expert is verified against it)."""
     manifest = root / MANIFEST
     if not manifest.is_file():
         raise CheckpointError(f"{manifest} is missing: the library's files cannot be verified")
-    recorded = json.loads(manifest.read_text()).get("sha256", {})
+    try:
+        record = json.loads(manifest.read_text())
+    except json.JSONDecodeError as err:
+        raise CheckpointError(
+            f"{manifest} is not valid JSON ({err}): restore it (git checkout)"
+        ) from None
+    recorded = record.get("sha256", {}) if isinstance(record, dict) else record
+    if not isinstance(recorded, dict):
+        raise CheckpointError(
+            f"{manifest} must hold {{'sha256': {{file: digest}}}}, not {type(recorded).__name__}"
+        )
+    for name, digest in recorded.items():
+        if not isinstance(digest, str):
+            raise CheckpointError(f"{manifest}: the sha256 of {name} is {digest!r}, not a string")
+    return recorded
+
+
+def _verify(root: Path, relative: str) -> None:
+    """Refuse library file `relative` unless the manifest lists it with its current sha256."""
+    manifest = root / MANIFEST
+    recorded = _recorded(root)
     if relative not in recorded:
         raise CheckpointError(
             f"{root / relative} is not listed in {manifest}; a new expert's files are recorded "

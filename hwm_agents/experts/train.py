@@ -37,7 +37,7 @@ from hwm_agents.common.checkpoint import (
     save_checkpoint,
     sha256_file,
 )
-from hwm_agents.common.config import load_config, to_dict
+from hwm_agents.common.config import ConfigError, load_config, to_dict
 from hwm_agents.common.evaluation import EvalResult, run_episodes
 from hwm_agents.common.logging import truncate_log
 from hwm_agents.common.normalization import load_normalizer_state, normalizer_state
@@ -345,6 +345,25 @@ def _restore(model: Any, venv: Any, tensors: dict, meta: dict) -> None:
     model.num_timesteps = int(meta["num_timesteps"])
 
 
+RESUME_FIXED = ("env_id", "hidden", "action_scale")
+"""Recipe keys a resumed run must keep: they fix the saved policy's input and layer shapes and
+what its outputs mean. The rest may change on resume: the budget, the reward and PPO settings,
+and the starts (the press and through runs resumed with a new `start_after`, --reset-best)."""
+
+
+def check_resumable(run: Path, saved: dict[str, Any], recipe: ExpertRecipe) -> None:
+    """Raise ConfigError, before PPO is built, when `recipe` changes a `RESUME_FIXED` key of the
+    run's saved recipe (loading its state would fail on shapes, or silently rescale actions)."""
+    new = to_dict(recipe)
+    changed = [k for k in RESUME_FIXED if k in saved and saved[k] != new[k]]
+    if changed:
+        diffs = ", ".join(f"{k} {saved[k]!r} (this recipe: {new[k]!r})" for k in changed)
+        raise ConfigError(
+            f"{run} holds a run trained with {diffs}; resume it with its own "
+            f"{', '.join(changed)} or start another --run-dir"
+        )
+
+
 def train_expert(name: str, *, run_dir: str | Path | None = None, **options: Any) -> Path:
     """Train (or resume) expert `name`; returns the run folder. See the module docstring.
 
@@ -389,6 +408,9 @@ def _train_expert(
             f"{run} holds {', '.join(leftovers)} of an earlier run but no train_state to resume "
             "it from; choose another --run-dir or remove them"
         )
+    state = load_checkpoint(state_path) if resume and checkpoint_exists(state_path) else None
+    if state is not None:
+        check_resumable(run, state[1].get("recipe", {}), recipe)
     run.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
     venv = VecNormalize(
@@ -417,8 +439,8 @@ def _train_expert(
     )
     without_log_files(model)
     wall, best = 0.0, -np.inf
-    if resume and checkpoint_exists(state_path):
-        tensors, meta = load_checkpoint(state_path)
+    if state is not None:
+        tensors, meta = state
         _restore(model, venv, tensors, meta)
         wall, best = float(meta["wall_s"]), float(meta["best_eval"])
         truncate_log(run / "curve.csv", model.num_timesteps, key="steps")

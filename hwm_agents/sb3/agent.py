@@ -49,6 +49,7 @@ from hwm_agents.common.checkpoint import (
     CheckpointError,
     load_optimizer_state,
     optimizer_state,
+    restoring,
     save_checkpoint,
 )
 from hwm_agents.common.config import from_dict, to_dict
@@ -308,12 +309,10 @@ class SB3Agent(Agent):
         self, tensors: dict[str, torch.Tensor], meta: dict[str, Any], path: str | Path
     ) -> None:
         policy = {k[len("policy/") :]: v for k, v in tensors.items() if k.startswith("policy/")}
-        try:
+        with restoring(path):
             self.model.policy.load_state_dict(policy)
             for name, optimizer in self._optimizers().items():
                 load_optimizer_state(name, optimizer, tensors, meta["optimizers"][name])
-        except (RuntimeError, KeyError, ValueError) as err:
-            raise CheckpointError(f"{path} does not fit its own config: {err}") from None
         if self.normalizer is not None:
             load_normalizer_state(self.normalizer, tensors, meta["normalizer"])
         self.model.num_timesteps = int(meta["num_timesteps"])

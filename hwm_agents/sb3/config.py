@@ -21,7 +21,7 @@ from hwm_agents.common.config import (
     parse_overrides,
     task_sections,
 )
-from hwm_agents.common.device import DEVICES
+from hwm_agents.common.device import DEVICES, check_seed
 from hwm_envs import ENV_IDS
 
 Activation = Literal["tanh", "relu", "elu", "leaky_relu", "gelu", "silu"]
@@ -56,8 +56,7 @@ def _check_common(config: Any) -> None:
             raise ValueError(f"{key} layer sizes must be >= 1, got {list(sizes)}")
     if config.device not in DEVICES and not config.device.startswith("cuda:"):
         raise ValueError(f"device must be one of {DEVICES} or cuda:N, got {config.device!r}")
-    if config.seed < 0:
-        raise ValueError(f"seed must be >= 0, got {config.seed}")
+    check_seed(config.seed)
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ from hwm_agents.common.buffer import EpisodeReplayBuffer
 from hwm_agents.common.checkpoint import (
     load_optimizer_state,
     optimizer_state,
+    restoring,
     save_checkpoint,
 )
 from hwm_agents.common.config import from_dict, to_dict
@@ -501,7 +502,8 @@ class TDMPC2(ReplayAgent):
         if "extras" in init and init["extras"] is None:
             init["extras"] = meta.get("extras") or None
         agent = cls(env, config, **init)
-        agent._restore(tensors, meta)
+        with restoring(path):
+            agent._restore(tensors, meta)
         return agent
 
     @classmethod

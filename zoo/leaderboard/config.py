@@ -13,7 +13,6 @@ Everything is validated here, in the launching process, before any job runs.
 from __future__ import annotations
 
 import dataclasses
-import json
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -23,7 +22,7 @@ from typing import Any
 from hwm_agents.common.config import ConfigError, for_task, from_dict, load_yaml, task_sections
 from hwm_agents.sb3.config import configs_root
 from hwm_envs import ENV_IDS
-from hwm_zoo.job_identity import job_mismatch
+from hwm_zoo.job_identity import JobRecordError, job_mismatch, read_job_record
 
 TASKS: tuple[str, ...] = tuple(task for task, _ in ENV_IDS.values())
 ENV_ID_OF: dict[str, str] = {task: env_id for env_id, (task, _) in ENV_IDS.items()}
@@ -342,9 +341,14 @@ class Job:
         return ENV_ID_OF[self.task]
 
     def record(self) -> dict[str, Any] | None:
-        """The job folder's `result.json`, or None."""
-        path = self.folder / "result.json"
-        return json.loads(path.read_text()) if path.is_file() else None
+        """The job folder's `result.json`, or None; a corrupt one is a LeaderboardError (the
+        error the leaderboard's command line reports), naming the file."""
+        try:
+            return read_job_record(self.folder / "result.json")
+        except JobRecordError as err:
+            raise LeaderboardError(
+                f"{err}; restore it, or remove the job folder to rerun it"
+            ) from None
 
     def evaluated(self) -> bool:
         """Finished at this budget, its last evaluation over the episodes asked for (a finished
