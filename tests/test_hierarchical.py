@@ -24,6 +24,7 @@ from hwm_agents.hierarchical import (
 )
 from hwm_agents.hierarchical.gate import entropy, relative_entropy
 from hwm_agents.hierarchical.guide import expert_sources
+from hwm_agents.hierarchical.plan_runner import resume_index
 from hwm_agents.semantic import EmbeddingPlanner, Plan, PlanError, PlanStep
 from hwm_agents.semantic.vocabulary import task_names
 
@@ -424,14 +425,32 @@ def test_stalled_step_asks_for_a_new_plan() -> None:
     assert calls == [("walk", 0, False)]
     assert runner.replans == 1 and runner.stalls == 1 and runner.index == 0
     assert runner.step.expert == "run" and runner.steps_in_step == 0
-    # A new plan starts from its first step whose predicate does not hold yet.
     for _ in range(4):
         runner.update(predicates("near_handle", "handle_turned"))
     assert runner.index == 2 and len(calls) == 1
     for _ in range(5):
         runner.update(predicates("near_handle", "handle_turned"))
     assert calls[-1] == ("run", 2, True) and runner.replans == 2
-    assert runner.index == 2 and runner.advances == 4  # 0 → 2 twice
+    # the new plan starts after its last step whose predicate holds: no step is walked again
+    assert runner.index == 2 and runner.advances == 2
+
+
+def test_a_replan_keeps_the_progress_the_env_shows_and_lasts_one_episode() -> None:
+    original = door_plan()
+    runner = runner_for(original, replan=lambda *args: door_plan(first="run"), stall_steps=3)
+    runner.update(predicates("near_handle"))
+    runner.update(predicates("near_handle", "handle_turned"))
+    assert runner.index == 2  # through the door
+    for _ in range(3):  # stalls there, the hand off the handle: near_handle has lapsed
+        runner.update(predicates("handle_turned"))
+    assert runner.replans == 1 and runner.step.expert == "walk"
+    assert runner.index == 2  # after the last step whose predicate holds, not back at 0
+    assert runner.plan.steps[0].expert == "run"
+    runner.reset()  # the next episode starts from the episode plan, not the replanned one
+    assert runner.plan is runner.episode_plan is original and runner.index == 0
+    holds = {"near_handle": True, "handle_turned": True, "passed_door": True}.__getitem__
+    assert resume_index(original, holds) == 2  # the last step: update finds the plan done
+    assert resume_index(original, lambda name: False) == 0
 
 
 def test_stall_without_replan_keeps_the_step() -> None:

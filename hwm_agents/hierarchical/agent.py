@@ -428,7 +428,7 @@ class MetaWorldAgent(TDMPC2):
             gate_optim=gate_meta,
             gate_q_scale=scale,
             experts={e.name: expert_digest(e) for e in self.experts},
-            plan=self._guide.runner.plan.to_dict(),
+            plan=self._guide.runner.episode_plan.to_dict(),  # not an episode's replanned one
         )
         return tensors, meta
 

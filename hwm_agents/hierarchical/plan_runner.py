@@ -5,10 +5,13 @@ returns: its expert weights w and its binding (which env observation part feeds 
 target slot). A step ends when its `until` predicate holds; several steps may end in one update
 when their predicates already hold (the plan skips work that is done, e.g. after a replan). A
 step that has not ended within `stall_steps` updates has stalled: the runner asks `replan` for a
-new plan and starts it from its first step whose predicate does not hold yet. Without a replan
-callback, or when it answers None, the stalled step is kept and its timer restarts. A step with
-no predicate lasts to the episode end and never stalls; the last step stays current once its
-predicate holds (`done`).
+new plan and starts it after its last step whose predicate holds now (`resume_index`), so that
+progress the env still shows (the door ajar) is not redone because an earlier step's condition
+has lapsed since (the hand near the handle). A replanned plan lasts to the episode end: `reset()`
+starts the next episode from the episode plan, the one the runner was built or reset with.
+Without a replan callback, or when it answers None, the stalled step is kept and its timer
+restarts. A step with no predicate lasts to the episode end and never stalls; the last step
+stays current once its predicate holds (`done`).
 
     runner = PlanRunner.for_env(plan, env, library_cards(), replan=my_replan)
     runner.reset()
@@ -103,9 +106,11 @@ class PlanRunner:
     # --- episode control -----------------------------------------------------------------------
 
     def reset(self, plan: Plan | None = None) -> PlanStep:
-        """Start an episode at step 0 of `plan` (default: the current plan); counters restart."""
+        """Start an episode at step 0 of `plan`, which becomes the episode plan (default: the
+        episode plan, not a replanned one); counters restart."""
         if plan is not None:
-            self.plan = self._checked(plan)
+            self.episode_plan = self._checked(plan)
+        self.plan = self.episode_plan
         self.index = 0
         self.steps_in_step = 0
         self.updates = 0
@@ -218,6 +223,15 @@ class PlanRunner:
             self.stalls_kept += 1
             return
         self.plan = self._checked(new_plan)
-        self.index = 0
+        self.index = resume_index(self.plan, lambda name: self._holds(predicates, name))
         self.replans += 1
         self._advance(predicates)
+
+
+def resume_index(plan: Plan, holds: Callable[[str], bool]) -> int:
+    """Where a plan given mid-episode starts: the step after its last one whose predicate holds
+    now (the last step itself if that one holds: the runner then finds the plan done), else 0.
+    A later step's predicate holding (the door ajar) means the steps before it are done, even
+    where their own predicates have lapsed since (the hand near the handle)."""
+    held = [i for i, step in enumerate(plan.steps) if step.until is not None and holds(step.until)]
+    return min(held[-1] + 1, len(plan.steps) - 1) if held else 0

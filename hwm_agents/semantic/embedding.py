@@ -192,7 +192,8 @@ class EmbeddingPlanner:
         """Plan `instruction` over `cards`; steps bind only `targets`, wait only on `predicates`.
 
         The plan is a function of the instruction and the names: asked again after a `stall` it
-        answers the same plan, which the runner restarts at its first step not yet done."""
+        answers the same plan, which the runner resumes after its last step whose predicate
+        holds."""
         check_stall(stall)
         text, cards, targets, predicates = check_plan_inputs(
             instruction, cards, targets, predicates
