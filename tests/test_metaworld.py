@@ -102,6 +102,19 @@ def test_guidance_pulls_the_policy_prior_to_a_ref_and_vanishes_at_lambda_zero():
         loss.backward()
         agent.pi_optim.step()
     assert "guidance" in terms and distance() < 0.5 * before
+    # the update feeds the a_ref stored with each state (not the next state's), scaled by λ
+    batch = agent.buffer.sample(16, agent.cfg.horizon, np.random.default_rng(0))
+    (fed,) = agent._policy_loss_inputs(batch)
+    np.testing.assert_array_equal(fed.numpy(), batch.extras["a_ref"])
+    assert not np.array_equal(batch.extras["a_ref"], batch.next_extras["a_ref"])
+    _, unit = agent._pi_loss(zs, torch.arange(2), target)
+    agent.cfg = dataclasses.replace(agent.cfg, guidance_coef=2.0)
+    torch.manual_seed(0)
+    doubled = agent._pi_loss(zs, torch.arange(2), target)[0].detach()
+    agent.cfg = dataclasses.replace(agent.cfg, guidance_coef=1.0)
+    torch.manual_seed(0)
+    single = agent._pi_loss(zs, torch.arange(2), target)[0].detach()
+    assert float(doubled - single) == pytest.approx(unit["guidance"].item(), rel=1e-4)
 
     off = agent_on(env, guidance_coef=0.0)
     batch = off.buffer  # empty is fine: with λ = 0 nothing is read from the batch
@@ -417,6 +430,19 @@ def test_steps_log_records_weights_and_plan_step(tmp_path, seed_noise):
             assert 0.4 * expected < distance < 1.6 * expected
         else:
             assert distance == 0.0
+
+
+def test_an_evaluation_inside_a_training_episode_leaves_its_state_alone():
+    agent = agent_on()
+    agent.learn(70)  # past the seed phase, inside an episode
+    runner = agent._guide.runner
+    before = (runner.plan, runner.index, runner.updates, runner.steps_in_step)
+    rng, warm_start = agent.rng.bit_generator.state, agent._prev_mean.clone()
+    plan_rng = agent.plan_generator.get_state()
+    agent.evaluate(stand(), episodes=1)
+    assert (runner.plan, runner.index, runner.updates, runner.steps_in_step) == before
+    assert agent.rng.bit_generator.state == rng and torch.equal(agent._prev_mean, warm_start)
+    assert torch.equal(agent.plan_generator.get_state(), plan_rng)
 
 
 def test_save_load_resumes_with_gate_plan_and_expert_check(tmp_path):
