@@ -1,7 +1,9 @@
 # What a 2-core CPU machine can do in about a day: 12 jobs, two at a time. The 8 model-based
-# ones take 4-8 h each on one thread (TD-MPC2 1M with CPU planning ~3.5-4 env steps/s,
-# DreamerV3-lite small 1.5-2.9 beside another job: its stand run took 8.1 h), SAC and PPO under
-# an hour each: ~20 h in all (estimated from the reference runs' logs, not timed end to end).
+# ones take 4.4-8.4 h each on one thread where finished (TD-MPC2 1M with CPU planning 2.6-3.5
+# env steps/s per job, evaluations included (result.json segments); DreamerV3-lite small
+# 1.5-2.9 beside another job: its stand run took 8.1 h), SAC and PPO under an hour each: ~26 h
+# in all (estimated: the finished jobs' result.json wall_s, the unfinished at
+# metaworld_trust_region's pace; not timed end to end).
 # Add seeds with --seeds 0 1 2 on a larger machine (more cores run more jobs at once: --workers).
 description: >-
   50k steps for the model-based agents (HumanoidBench trains 2M): early learning, not

@@ -9,8 +9,9 @@
 # paper's agent (metaworld_uniform, _no_gate, _no_guidance) and on metaworld_trust_region, the
 # variant that holds the door (metaworld_trust_region_uniform, _no_gate, _no_guidance), since
 # ablations of an agent that does not open the door cannot show what each part adds; those run
-# first. 42 jobs; measured on one core, a MetaWorld-family job takes ~6.8 h (its evaluations run
-# 1000-step MPPI episodes), TD-MPC2 5.3 h, DreamerV3-lite ~8.3 h: about 250 core-hours, days on
+# first. 42 jobs; measured on one core (the finished jobs' result.json wall_s), a MetaWorld-family
+# job takes 5.6-6.4 h (its evaluations run 1000-step MPPI episodes), TD-MPC2 4.3-5.8 h,
+# DreamerV3-lite ~8.3 h (its cpu runs): about 220 core-hours (estimated from the means), days on
 # 2 cores, hours on a cluster (`--backend ray`). The bar to aim at: MetaWorld clears the door's
 # 600 where TD-MPC2 does not.
 description: >-
