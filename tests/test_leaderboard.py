@@ -426,11 +426,16 @@ def test_presets_load_and_expand(tmp_path):
     }
 
 
-def _fake_run(job, returns, finished=True):
-    """A job folder as run_job leaves it: eval.csv and result.json (no checkpoint needed)."""
+def _fake_run(job, returns, finished=True, last=(0, 1)):
+    """A job folder as run_job leaves it: eval.csv and result.json (no checkpoint needed); `last`
+    is the last evaluation's (success rate, episodes), every other one's is (0, 1)."""
     job.folder.mkdir(parents=True)
     steps = [i * job.eval_every for i in range(len(returns))]
-    rows = "".join(f"{s},1.0,{r},0,100,0,1\n" for s, r in zip(steps, returns, strict=True))
+    ends = [(0, 1)] * (len(returns) - 1) + [last]
+    rows = "".join(
+        f"{s},1.0,{r},0,100,{rate},{n}\n"
+        for s, r, (rate, n) in zip(steps, returns, ends, strict=True)
+    )
     (job.folder / "eval.csv").write_text(
         "step,wall_s,return_mean,return_std,length_mean,success_rate,episodes\n" + rows
     )
@@ -488,7 +493,7 @@ def test_table_marks_partial_runs_and_computes_the_improvement(tmp_path):
     preset = tmp_path / "mine.yaml"
     preset.write_text(
         "agents: [ppo, sac, tdmpc2]\ntasks: [stand, walk]\nseeds: [0, 1]\n"
-        "steps: 5000\neval_every: 1000\nours: ppo\n"
+        "steps: 5000\neval_every: 1000\neval_episodes: 1\nours: ppo\n"
     )
     preset = load_preset(str(preset))
     jobs = {(j.entry, j.task, j.seed): j for j in plan_jobs(preset, tmp_path / "out")}
@@ -511,6 +516,42 @@ def test_table_marks_partial_runs_and_computes_the_improvement(tmp_path):
     assert "| **ppo** (ours) |" in markdown and "not run" in markdown  # tdmpc2 on walk
     assert table["average"]["ppo"] == {"return_mean": 450.0, "conv_steps": 4000.0}
     assert "tdmpc2" not in table["average"]
+
+
+def test_convergence_is_compared_only_where_every_seed_converged_and_success_is_pooled(
+    tmp_path,
+):
+    from hwm_zoo.leaderboard import build_table
+    from hwm_zoo.leaderboard.plots import _mean_curve
+
+    preset = tmp_path / "mine.yaml"
+    preset.write_text(
+        "agents: [ppo, sac]\ntasks: [stand]\nseeds: [0, 1, 2]\n"
+        "steps: 5000\neval_every: 1000\neval_episodes: 1\nours: ppo\n"
+    )
+    preset = load_preset(str(preset))
+    jobs = {(j.entry, j.seed): j for j in plan_jobs(preset, tmp_path / "out")}
+    _fake_run(jobs["ppo", 0], [5, 900, 900, 900, 900, 900], last=(1.0, 3))  # at the bar at 1k
+    for seed in (1, 2):  # never converge
+        _fake_run(jobs["ppo", seed], [5, 5, 5, 5, 5, 5])
+    for seed in (0, 1, 2):  # every seed at the bar from 3k
+        _fake_run(jobs["sac", seed], [5, 5, 5, 900, 900, 900])
+    stand = build_table(preset, list(jobs.values()))["tasks"]["stand"]
+    ppo = stand["cells"]["ppo"]
+    assert ppo["conv_steps"] == 1000 and (ppo["conv_seeds"], ppo["seeds_used"]) == (1, 3)
+    assert stand["improvement"]["conv_pct"] is None  # 1 of 3 seeds is not faster than 3 of 3
+    assert ppo["success_rate"] == pytest.approx(3 / 5)  # 3 of the 5 last episodes, not 1/3
+    # a finished run still owed its final episodes is shown but not counted
+    owed = [dataclasses.replace(j, final_eval_episodes=3) for j in jobs.values()]
+    cells = build_table(preset, owed)["tasks"]["stand"]["cells"]
+    assert [r["status"] for r in cells["ppo"]["runs"]] == ["finished"] + ["to evaluate again"] * 2
+    assert cells["ppo"]["seeds_used"] == 1 and cells["sac"]["status"] == "to evaluate again"
+    assert not cells["sac"]["counted"]
+    # the curve averages the same seeds at every point: the steps all of them reached
+    short = {"curve": {"step": [0, 1000], "return_mean": [1.0, 3.0]}}
+    long = {"curve": {"step": [0, 1000, 2000], "return_mean": [3.0, 5.0, 9.0]}}
+    steps, mean, std = _mean_curve([short, long])
+    assert steps.tolist() == [0, 1000] and mean.tolist() == [2.0, 4.0] and std.tolist() == [1, 1]
 
 
 def _train_log(job, rows):

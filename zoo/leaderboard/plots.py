@@ -7,16 +7,20 @@ from typing import Any
 
 import numpy as np
 
+from hwm_zoo.leaderboard.table import used_runs
+
 
 def _mean_curve(runs: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Steps, mean and std over the seeds that reached each evaluation step."""
-    by_step: dict[int, list[float]] = {}
-    for run in runs:
-        for step, value in zip(run["curve"]["step"], run["curve"]["return_mean"], strict=True):
-            by_step.setdefault(step, []).append(value)
-    steps = np.array(sorted(by_step))
-    values = [by_step[s] for s in steps]
-    return steps, np.array([np.mean(v) for v in values]), np.array([np.std(v) for v in values])
+    """Steps, mean and std over the seeds, at the evaluation steps every one of them reached
+    (so that each point averages the same seeds the table does)."""
+    curves = [dict(zip(r["curve"]["step"], r["curve"]["return_mean"], strict=True)) for r in runs]
+    steps = sorted(set.intersection(*(set(c) for c in curves)))
+    values = [[c[s] for c in curves] for s in steps]
+    return (
+        np.array(steps),
+        np.array([np.mean(v) for v in values]),
+        np.array([np.std(v) for v in values]),
+    )
 
 
 def plot_task(table: dict[str, Any], task: str, path: str | Path) -> Path:
@@ -29,7 +33,7 @@ def plot_task(table: dict[str, Any], task: str, path: str | Path) -> Path:
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
     largest, smallest = 0, None
     for entry, cell in row["cells"].items():
-        runs = [r for r in cell["runs"] if r["curve"]["step"]]
+        runs = used_runs(cell["runs"])
         if not runs:
             continue
         steps, mean, std = _mean_curve(runs)

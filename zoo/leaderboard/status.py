@@ -53,7 +53,8 @@ def job_status(job: Job) -> dict[str, Any]:
     """One job: its state, the steps done (at its last checkpoint) and left, its own pace."""
     run = read_run(job)
     done = run["steps_done"]  # 0 for a job not started
-    if run["status"] == "finished":
+    complete = run["status"] in ("finished", "to evaluate again")  # trained its whole budget
+    if complete:
         state = (
             "finished" if job.done() else "to record" if job.evaluated() else "to evaluate again"
         )
@@ -72,7 +73,7 @@ def job_status(job: Job) -> dict[str, Any]:
         "state": state,
         "steps": job.steps,
         "steps_done": done,
-        "steps_left": 0 if run["status"] == "finished" else job.steps - done,
+        "steps_left": 0 if complete else job.steps - done,
         "seed_steps": seed_end if own else None,
         "s_per_step": run["wall_s"] / trained if own else None,
         "paced_by": "itself" if own else None,

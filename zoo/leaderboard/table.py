@@ -80,7 +80,9 @@ def read_run(job: Job) -> dict[str, Any]:
     curve = read_curve(job.folder)
     finished = bool(record.get("finished")) and record.get("steps") == job.steps
     if finished:
-        status = "finished"
+        # a finished run whose last evaluation ran fewer episodes than the preset's final one
+        # is shown but not counted until that evaluation has run (a sweep reruns it)
+        status = "finished" if job.evaluated() else "to evaluate again"
     elif (job.folder / "error.txt").is_file():
         status = "failed"
     else:
@@ -94,6 +96,7 @@ def read_run(job: Job) -> dict[str, Any]:
         "steps_done": int(record.get("num_timesteps", steps[-1] if steps else 0)),
         "return_mean": last.get("return_mean"),
         "success_rate": last.get("success_rate"),
+        "episodes": int(last["episodes"]) if "episodes" in last else None,
         "conv_steps": steps_to_convergence(
             steps, [row["return_mean"] for row in curve], BAR_OF[job.task]
         ),
@@ -102,12 +105,24 @@ def read_run(job: Job) -> dict[str, Any]:
     }
 
 
-def _summary(entry: str, task: str, budget: int, runs: list[dict[str, Any]]) -> dict[str, Any]:
-    """Mean ± std over the finished seeds (or, marked, over partial ones when none finished)."""
+SHOWN = ("partial", "failed", "to evaluate again")  # runs shown, marked, when none finished
+
+
+def used_runs(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The runs a cell (and its curve) is computed from: the finished seeds, else the shown
+    ones with an evaluation."""
     finished = [r for r in runs if r["status"] == "finished"]
-    partial = [r for r in runs if r["status"] in ("partial", "failed") and r["curve"]["step"]]
-    use = finished or partial
+    return finished or [r for r in runs if r["status"] in SHOWN and r["curve"]["step"]]
+
+
+def _summary(entry: str, task: str, budget: int, runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Mean ± population std (ddof 0) over the finished seeds (or, marked, over partial ones
+    when none finished); success pooled over their last evaluations' episodes."""
+    finished = [r for r in runs if r["status"] == "finished"]
+    partial = [r for r in runs if r["status"] in SHOWN and r["curve"]["step"]]
+    use = used_runs(runs)
     failed = any(r["status"] == "failed" for r in runs)
+    again = any(r["status"] == "to evaluate again" for r in runs)
     status = (
         "finished"
         if len(finished) == len(runs)
@@ -115,6 +130,8 @@ def _summary(entry: str, task: str, budget: int, runs: list[dict[str, Any]]) -> 
         if finished
         else "failed"
         if failed
+        else "to evaluate again"
+        if again
         else "partial"
         if partial
         else "not run"
@@ -132,15 +149,22 @@ def _summary(entry: str, task: str, budget: int, runs: list[dict[str, Any]]) -> 
     if use:
         returns = [r["return_mean"] for r in use]
         convs = [r["conv_steps"] for r in use if r["conv_steps"] is not None]
+        episodes = [r["episodes"] or 1 for r in use]  # (a log without the column: one each)
+        successes = sum(r["success_rate"] * n for r, n in zip(use, episodes, strict=True))
         cell.update(
             return_mean=float(np.mean(returns)),
             return_std=float(np.std(returns)) if len(use) > 1 else None,
-            success_rate=float(np.mean([r["success_rate"] for r in use])),
+            success_rate=successes / sum(episodes),
             conv_steps=float(np.mean(convs)) if convs else None,
             conv_seeds=len(convs),
+            seeds_used=len(use),
             progress=min(r["steps_done"] for r in use),
         )
     return cell
+
+
+def _converged_everywhere(cell: dict[str, Any]) -> bool:
+    return cell.get("conv_steps") is not None and cell["conv_seeds"] == cell["seeds_used"]
 
 
 def _improvement(ours: float | None, best: float | None, higher_is_better: bool) -> float | None:
@@ -174,12 +198,16 @@ def build_table(
             counted = [cells[b] for b in baselines if cells[b]["counted"]]
             ours = cells[preset.ours_entry] if cells[preset.ours_entry]["counted"] else {}
             best_return = max((c["return_mean"] for c in counted), default=None)
-            best_conv = min(
-                (c["conv_steps"] for c in counted if c["conv_steps"] is not None), default=None
-            )
+            # steps to convergence compare only entries that converged on every seed counted:
+            # a mean over the seeds that converged would credit an entry whose others did not
+            converged = [c["conv_steps"] for c in counted if _converged_everywhere(c)]
             row["improvement"] = {
                 "return_pct": _improvement(ours.get("return_mean"), best_return, True),
-                "conv_pct": _improvement(ours.get("conv_steps"), best_conv, False),
+                "conv_pct": _improvement(
+                    ours.get("conv_steps") if ours and _converged_everywhere(ours) else None,
+                    min(converged, default=None),
+                    False,
+                ),
             }
         tasks[task] = row
     return {
@@ -226,7 +254,7 @@ def _return_cell(cell: dict[str, Any]) -> str:
 def _conv_cell(cell: dict[str, Any]) -> str:
     if cell.get("conv_steps") is None:
         return "—" if "return_mean" in cell else ""
-    used = cell["seeds_finished"] or cell["seeds"]
+    used = cell["seeds_used"]
     partial = f" ({cell['conv_seeds']}/{used})" if cell["conv_seeds"] < used else ""
     return steps_text(cell["conv_steps"]) + partial
 
@@ -334,14 +362,17 @@ def format_markdown(table: dict[str, Any]) -> str:
 
 NOTES = """
 Return: the mean evaluation return of the run's last evaluation (deterministic actions, fixed
-seeds, over the last evaluation's episodes given above), then mean ± std over seeds (no ± with
-one seed). Success: the share of those episodes whose return reached the task's bar.
-Steps to convergence: the first evaluation from which the mean return stays at or above the bar,
-else the first step from which the 3-evaluation moving average stays within 5% of the bar and 10%
-of its final value (at least two evaluations in that plateau, whose final value must lie more than
-5% of the bar above the first evaluation), else "—"; averaged over the seeds that converged
-("(k/n)": only k of n did). Only finished runs count; "(partial, 20k/50k)" marks a cell computed
-from unfinished runs, which the improvement and the average leave out.
+seeds, over the last evaluation's episodes given above), then mean ± std over seeds (the
+population std, ddof 0; no ± with one seed). Success: the share of those episodes, over all
+seeds, whose return reached the task's bar. Steps to convergence: the first evaluation from which
+the mean return stays at or above the bar, else (with at least 4 evaluations) the first step from
+which the 3-evaluation moving average (over fewer at the curve's start) stays within 5% of the
+bar and 10% of its final value (at least two evaluations in that plateau, whose final value must
+lie more than 5% of the bar above the first evaluation), else "—"; averaged over the seeds that
+converged ("(k/n)": only k of n did), and compared in Imp. only between entries that converged
+on every seed. Only finished runs count; "(partial, 20k/50k)" marks a cell computed from
+unfinished runs, and "to evaluate again" a finished run whose last evaluation has not yet run
+the preset's final episodes; the improvement and the average leave both out.
 """
 
 
