@@ -224,6 +224,12 @@ def test_sac_save_load_gives_identical_actions_and_keeps_buffer(tmp_path):
     small = SB3SAC.load(agent.save(tmp_path / "small", include_buffer=False), env)
     assert small.model.replay_buffer.pos == 0
     assert small.model.learning_starts == 300 + SMALL_SAC["learning_starts"]
+    # ... and the trained policy acts meanwhile, not uniformly random actions
+    randoms = []
+    sample = small.model.action_space.sample
+    small.model.action_space.sample = lambda: randoms.append(1) or sample()
+    small.learn(330)
+    assert small.num_timesteps == 330 and randoms == [] and small.model.replay_buffer.pos == 30
     assert (tmp_path / "small.safetensors").stat().st_size < (
         tmp_path / "sac.safetensors"
     ).stat().st_size

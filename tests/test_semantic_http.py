@@ -7,6 +7,7 @@ valid distribution over the known experts.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import re
@@ -413,3 +414,107 @@ def test_constructor_validation() -> None:
     assert isinstance(
         make_planner("http", base_url="http://127.0.0.1:1/v1", model="m"), HTTPChatPlanner
     )
+
+
+class RawServer:
+    """A server whose `respond(handler, n)` writes the whole response for the n-th POST (or GET),
+    for what FakeChatServer cannot script: redirects, headers, a reply trickled out."""
+
+    def __init__(self, respond: Callable[[BaseHTTPRequestHandler, int], None]) -> None:
+        self.hits: list[str] = []
+        owner = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def handle_request(self) -> None:
+                owner.hits.append(f"{self.command} {self.path} {self.headers.get('Authorization')}")
+                with contextlib.suppress(OSError):  # the client gave up
+                    respond(self, len(owner.hits))
+
+            do_POST = do_GET = handle_request
+
+            def log_message(self, *args: object) -> None:
+                pass
+
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.httpd.daemon_threads = True
+        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}/v1"
+        threading.Thread(target=self.httpd.serve_forever, args=(0.02,), daemon=True).start()
+
+    def __enter__(self) -> RawServer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+def send(handler: BaseHTTPRequestHandler, status: int, body: bytes, **headers: str) -> None:
+    handler.send_response(status)
+    for name, value in {"Content-Length": str(len(body)), **headers}.items():
+        handler.send_header(name.replace("_", "-"), value)
+    handler.end_headers()
+    handler.wfile.write(body)
+
+
+def test_a_redirect_is_refused_and_the_key_goes_nowhere_else(
+    fallback: EmbeddingPlanner, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("HWM_LLM_API_KEY", "sk-secret")
+    reply = chat(json.dumps({"scores": {"run": 1.0}}))
+    with RawServer(lambda h, n: send(h, 200, reply)) as elsewhere:
+        with RawServer(lambda h, n: send(h, 302, b"", Location=f"{elsewhere.url}/x")) as moved:
+            planner = HTTPChatPlanner(moved.url, "m", max_retries=0, fallback=fallback)
+            plan = plan_expecting_fallback(planner, "Open the door.", "HTTP 302")
+        assert elsewhere.hits == []  # neither the key nor the request followed the redirect
+    assert moved.hits == ["POST /v1/chat/completions Bearer sk-secret"]
+    assert plan.backend == "embedding"
+
+
+def test_a_reply_trickled_out_is_cut_at_the_timeout(fallback: EmbeddingPlanner) -> None:
+    def trickle(handler: BaseHTTPRequestHandler, n: int) -> None:
+        handler.send_response(200)
+        handler.send_header("Content-Length", "40")
+        handler.end_headers()
+        for _ in range(40):  # a byte every 0.2 s: each read is within a 1 s socket timeout
+            handler.wfile.write(b" ")
+            handler.wfile.flush()
+            time.sleep(0.2)
+
+    with RawServer(trickle) as slow:
+        planner = HTTPChatPlanner(slow.url, "m", timeout=1.0, max_retries=0, fallback=fallback)
+        start = time.perf_counter()
+        plan_expecting_fallback(planner, "Open the door.", "timed out")
+        # the 8 s reply was cut at the 1 s timeout (not a speed test: a bound of the contract)
+        assert time.perf_counter() - start < 4.0
+
+
+def test_retry_after_is_waited_for_and_capped(fallback: EmbeddingPlanner) -> None:
+    from hwm_agents.semantic.http_chat import MAX_RETRY_AFTER, _retry_after
+
+    reply = chat(json.dumps({"scores": {"walk": 1.0}}))
+    busy = [lambda h: send(h, 429, b"busy", Retry_After="0.5"), lambda h: send(h, 200, reply)]
+    with RawServer(lambda h, n: busy[min(n, 2) - 1](h)) as server:
+        planner = HTTPChatPlanner(
+            server.url, "m", max_retries=1, retry_backoff=0.0, fallback=fallback
+        )
+        start = time.perf_counter()
+        plan = planner.plan("Walk.", CARDS)
+        assert time.perf_counter() - start >= 0.5 and plan.backend == "http"
+    assert _retry_after({"Retry-After": "1e9"}) == MAX_RETRY_AFTER
+    assert _retry_after({"Retry-After": "Wed, 21 Oct 2015 07:28:00 GMT"}) == 0.0
+    assert _retry_after({}) == 0.0
+
+
+def test_credentials_in_the_url_are_refused_without_echoing_them() -> None:
+    with pytest.raises(ValueError, match="user name or password") as refused:
+        HTTPChatPlanner("http://me:pw-secret@127.0.0.1:1/v1", "m")
+    assert "pw-secret" not in str(refused.value)
+
+
+def test_steps_no_predicate_ends_are_reported(
+    server: FakeChatServer, planner: HTTPChatPlanner
+) -> None:
+    steps = [{"scores": {"walk": 1.0}}, {"scores": {"press": 1.0}, "until": "door_ajar"}]
+    server.script = lambda n, body: answer({"scores": {"walk": 1.0}, "steps": steps})
+    plan = planner.plan("Walk, then press the lever.", CARDS, *DOOR)
+    assert plan.backend == "http" and plan.metadata["unending_steps"] == [0]

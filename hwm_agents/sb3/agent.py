@@ -351,6 +351,17 @@ class SB3PPO(SB3Agent):
         return {"optimizer": self.model.policy.optimizer}
 
 
+def _act_at_random_only_before(model: SAC, step: int) -> None:
+    """SB3 acts uniformly at random while `num_timesteps < model.learning_starts`, the attribute
+    that also delays the updates; this makes the random actions stop at `step` instead."""
+    sample = model._sample_action
+
+    def sample_action(learning_starts: int, *args: Any, **kwargs: Any) -> Any:
+        return sample(min(learning_starts, step), *args, **kwargs)
+
+    model._sample_action = sample_action
+
+
 class SB3SAC(SB3Agent):
     """SB3 SAC (`SB3SACConfig`); the checkpoint adds the actor, critic and entropy-coefficient
     optimizers, the learned log entropy coefficient and (by default) the replay buffer."""
@@ -358,7 +369,8 @@ class SB3SAC(SB3Agent):
     KIND = "sb3-sac"
     CONFIG = SB3SACConfig
     ALGORITHM = SAC
-    # a checkpoint without the buffer waits `learning_starts` steps before updating again
+    # a checkpoint without the buffer waits `learning_starts` steps before updating again (the
+    # policy acting, not random actions)
     REFILLS_BUFFER_ON_RESUME: ClassVar[bool] = True
     METRICS = ("actor_loss", "critic_loss", "ent_coef", "ent_coef_loss")
 
@@ -403,8 +415,10 @@ class SB3SAC(SB3Agent):
         record = meta.get("buffer")
         if record is None:
             # Without the buffer, updates wait until `learning_starts` new transitions are in,
-            # as at the start of a run, instead of overfitting the first few.
+            # as at the start of a run, instead of overfitting the first few; the trained policy
+            # acts meanwhile (SB3 reads the same attribute to act at random until then).
             model.learning_starts = self.num_timesteps + self.config.learning_starts
+            _act_at_random_only_before(model, self.config.learning_starts)
             return
         buffer = model.replay_buffer
         if record["size"] != buffer.buffer_size:

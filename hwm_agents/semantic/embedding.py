@@ -165,18 +165,22 @@ class EmbeddingPlanner:
         """(len(texts), len(cards)) cosine scores: each card's best text against each text."""
         return self._best_of(texts, [card.texts for card in check_cards(cards)])
 
-    def _scored_text(self, text: str) -> str:
-        """The instruction less its clauses that forbid things (they score what they forbid)."""
+    def _instruction_scores(self, text: str, cards: tuple[ExpertCard, ...]) -> np.ndarray:
+        """cos(the instruction less its clauses that forbid things, card texts): a forbidding
+        clause scores highest what it forbids. Zeros (uniform w) when every clause forbids
+        something: nothing then says what to do."""
         clauses = split_clauses(text)
-        if not any(c.negated for c in clauses) or all(c.negated for c in clauses):
-            return text
-        return ", ".join(c.text for c in clauses if not c.negated)
+        if all(c.negated for c in clauses):
+            return np.zeros(len(cards))
+        if any(c.negated for c in clauses):
+            text = ", ".join(c.text for c in clauses if not c.negated)
+        return self.similarities([text], cards)[0]
 
     def weights(self, instruction: str, cards: Sequence[ExpertCard]) -> dict[str, float]:
         """w = softmax(cos(instruction, card texts) / τ) over `cards`."""
         text = check_instruction(instruction)
         cards = check_cards(cards)
-        sims = self.similarities([self._scored_text(text)], cards)[0]
+        sims = self._instruction_scores(text, cards)
         return softmax_weights([c.name for c in cards], sims, self.temperature)
 
     def plan(
@@ -202,9 +206,10 @@ class EmbeddingPlanner:
 
         clauses = split_clauses(text)
         negated = [c.text for c in clauses if c.negated]
-        affirmative = [c.text for c in clauses if not c.negated] or [text]
-        scored = self._scored_text(text)
-        instruction_sims = self.similarities([scored], cards)[0]
+        affirmative = [c.text for c in clauses if not c.negated]
+        forbids_only = not affirmative  # "Do not walk.": one uniform step, flagged below
+        affirmative = affirmative or [text]
+        instruction_sims = self._instruction_scores(text, cards)
         # One clause is the whole instruction: score it as such, so its step weights equal w.
         sims = (
             instruction_sims[None]
@@ -220,7 +225,7 @@ class EmbeddingPlanner:
         kept = [(c, s) for c, s, k in zip(affirmative, sims, keep, strict=True) if k]
 
         ends = [p for p in predicates if self.vocabulary.predicate(p).completes_steps]
-        untils = self._match_predicates([c for c, _ in kept], ends)
+        untils = [None] if forbids_only else self._match_predicates([c for c, _ in kept], ends)
         drafts, dropped = self._with_prerequisites(
             [_Draft(c, s, u, False) for (c, s), u in zip(kept, untils, strict=True)],
             cards,

@@ -12,9 +12,12 @@ garbage — the planner answers with its fallback (the EmbeddingPlanner), record
 `plan.metadata["fallback"]` and warns (PlannerFallbackWarning). It never raises for the
 endpoint's sake; it does raise for bad arguments, which are the caller's to fix.
 
-Standard library only (urllib): one request per plan, `timeout` seconds per attempt, up to
-`max_retries` retries (exponential backoff) on connection errors, timeouts, 429 and 5xx. Worst
-case before falling back: (max_retries + 1) * timeout + the backoff sleeps.
+Standard library only (urllib): one request per plan, `timeout` seconds per attempt in all (a
+server that trickles its reply does not extend it), up to `max_retries` retries (exponential
+backoff, or the server's Retry-After up to `MAX_RETRY_AFTER`) on connection errors, timeouts, 429
+and 5xx. Worst case before falling back: (max_retries + 1) * timeout + the sleeps between
+attempts. Redirects are refused (urllib would resend the API key to wherever they point and take
+that host's answer as the plan), and so is a `base_url` carrying a user name or password.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import io
 import json
 import math
 import os
+import threading
 import time
 import urllib.error
 import urllib.parse
@@ -53,6 +57,17 @@ DEFAULT_API_KEY_ENV = "HWM_LLM_API_KEY"
 RETRY_STATUS = frozenset({408, 425, 429, 500, 502, 503, 504})
 MAX_REPLY_BYTES = 1 << 20
 MAX_STEPS = 16
+MAX_RETRY_AFTER = 10.0  # seconds: the longest Retry-After honoured before the next attempt
+
+
+class _NoRedirect(urllib.request.HTTPRedirectHandler):
+    """A 3xx becomes an HTTPError (so the fallback) instead of a request to another address."""
+
+    def redirect_request(self, *args: Any, **kwargs: Any) -> None:
+        return None
+
+
+_OPENER = urllib.request.build_opener(_NoRedirect)
 
 SYSTEM_PROMPT = """\
 You are the semantic planner of a humanoid robot. You do not control joints: you choose among a \
@@ -129,6 +144,11 @@ class HTTPChatPlanner:
         if parsed.scheme not in ("http", "https") or not parsed.netloc:
             raise ValueError(
                 f"base_url {base_url!r} must be an http(s) URL such as http://127.0.0.1:11434/v1"
+            )
+        if parsed.username or parsed.password:  # (not echoed: it holds a secret)
+            raise ValueError(
+                "base_url must not carry a user name or password: urllib does not send them, "
+                f"and the URL goes into plan metadata; put a key in ${api_key_env} instead"
             )
         if not isinstance(model, str) or not model.strip():
             raise ValueError("model must name the served model, e.g. model='llama3.2'")
@@ -276,17 +296,18 @@ class HTTPChatPlanner:
         request = urllib.request.Request(
             f"{self.base_url}/chat/completions", json.dumps(body).encode(), headers, method="POST"
         )
-        last = "no attempt made"
+        last, pause = "no attempt made", 0.0
         for attempt in range(self.max_retries + 1):
             if attempt:
-                time.sleep(self.retry_backoff * 2 ** (attempt - 1))
+                time.sleep(max(pause, self.retry_backoff * 2 ** (attempt - 1)))
+            pause = 0.0
             try:
-                with urllib.request.urlopen(request, timeout=self.timeout) as response:
-                    raw = response.read(MAX_REPLY_BYTES + 1)
+                raw = self._fetch(request)
             except urllib.error.HTTPError as err:
                 last = f"HTTP {err.code} {err.reason}"
                 if err.code not in RETRY_STATUS:
                     raise ReplyError(f"{last} from {self.base_url}") from None
+                pause = _retry_after(err.headers)
                 continue
             except (
                 urllib.error.URLError,
@@ -306,6 +327,28 @@ class HTTPChatPlanner:
         raise ReplyError(
             f"{self.max_retries + 1} attempt(s) to {self.base_url} failed; last: {last}"
         )
+
+    def _fetch(self, request: urllib.request.Request) -> bytes:
+        """One attempt's reply body (at most MAX_REPLY_BYTES + 1 bytes), within `timeout` in
+        all: the socket's timeout bounds each read, so the read runs in a daemon thread that is
+        left behind when the time is up."""
+        result: dict[str, Any] = {}
+
+        def fetch() -> None:
+            try:
+                with _OPENER.open(request, timeout=self.timeout) as response:
+                    result["raw"] = response.read(MAX_REPLY_BYTES + 1)
+            except BaseException as err:  # handed to the caller below
+                result["error"] = err
+
+        worker = threading.Thread(target=fetch, name="hwm-llm-request", daemon=True)
+        worker.start()
+        worker.join(self.timeout)
+        if worker.is_alive():
+            raise TimeoutError(f"no full reply within {self.timeout:g} s")
+        if "error" in result:
+            raise result["error"]
+        return result["raw"]
 
     def _parse(
         self,
@@ -363,6 +406,8 @@ class HTTPChatPlanner:
             "scores": dict(zip(names, scores, strict=True)),
             "dropped_names": sorted(set(dropped)),
             "low_confidence": max(scores) < self.low_confidence_score,
+            # as the embedding planner reports them: only replanning reaches the steps after
+            "unending_steps": [i for i, step in enumerate(steps[:-1]) if step.until is None],
         }
         plan = Plan(instruction, weights, tuple(steps), self.name, metadata)
         return plan.validate(cards, targets, predicates)
@@ -477,3 +522,13 @@ def _image_data_url(image: Any) -> str:
         iio.imwrite(buffer, frame, extension=".png")
         data, mime = buffer.getvalue(), "image/png"
     return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
+
+
+def _retry_after(headers: Any) -> float:
+    """A 429/503's Retry-After in seconds (its delay form), capped at MAX_RETRY_AFTER; 0 when
+    absent or a date."""
+    try:
+        value = float((headers or {}).get("Retry-After", 0))
+    except (TypeError, ValueError):
+        return 0.0
+    return min(max(value, 0.0), MAX_RETRY_AFTER) if math.isfinite(value) else 0.0
