@@ -27,6 +27,7 @@ from hwm_agents.semantic.vocabulary import HWM_TASKS, task_names
 
 CARDS = library_cards()
 DOOR = task_names("door")
+NAMES = [card.name for card in CARDS]
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -133,6 +134,16 @@ def test_negated_clauses_are_constraints_not_steps(planner: EmbeddingPlanner) ->
     assert plan.experts == ("stand",)
     assert plan.metadata["negated_clauses"] == ["do not walk away"]
     assert max(plan.weights, key=plan.weights.get) == "stand"
+
+
+def test_an_instruction_that_only_forbids_plans_nothing_in_particular(
+    planner: EmbeddingPlanner,
+) -> None:
+    plan = planner.plan("Do not walk.", CARDS, *DOOR)  # it scored walk highest, the forbidden one
+    assert plan.metadata["low_confidence"] is True and len(plan.steps) == 1
+    assert plan.steps[0].until is None
+    for weights in (plan.weights, plan.steps[0].weights, planner.weights("Do not walk.", CARDS)):
+        assert weights == pytest.approx(dict.fromkeys(NAMES, 1 / len(NAMES)))
 
 
 def test_off_task_instruction_is_flagged_but_still_valid(planner: EmbeddingPlanner) -> None:
