@@ -254,3 +254,22 @@ def test_a_probe_names_the_kind_of_a_foreign_checkpoint(tmp_path, capsys, load_t
     assert f"{Path(json_path).with_suffix('')} is a 'sb3-ppo' checkpoint, not 'metaworld'" in (
         capsys.readouterr().err
     )
+
+
+# --- a checkpoint loaded for another env of the same dimensions ------------------------------
+@pytest.mark.parametrize("kind", ["tdmpc2", "ppo"])
+def test_loading_for_another_env_id_of_the_same_dims_warns(tmp_path, kind):
+    import warnings
+
+    import hwm_envs  # noqa: F401
+    from hwm_agents.common.agent import OtherEnvWarning
+    from hwm_agents.registry import agent_class
+
+    cls = agent_class(kind)
+    small = {"tdmpc2": {"model_size": "1M", "mlp_dim": 32}, "ppo": {"net_arch": (8,)}}
+    path = cls(gym.make("HWM-Walk-v0"), device="cpu", **small[kind]).save(tmp_path / "agent")
+    with pytest.warns(OtherEnvWarning, match="trained on HWM-Walk-v0; loading it for HWM-Stand"):
+        cls.load(path, gym.make("HWM-Stand-v0"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", OtherEnvWarning)
+        cls.load(path, gym.make("HWM-Walk-v0"))

@@ -10,6 +10,7 @@ agent.evaluate(env, episodes)               # -> EvalResult(returns, lengths, su
 from __future__ import annotations
 
 import abc
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +46,17 @@ def check_box_env(env: gym.Env) -> tuple[int, int]:
     if not (np.all(np.isfinite(act_space.low)) and np.all(np.isfinite(act_space.high))):
         raise ValueError(f"the action space must be bounded, got {act_space}")
     return int(obs_space.shape[0]), int(act_space.shape[0])
+
+
+class OtherEnvWarning(UserWarning):
+    """A checkpoint loaded for another env id than it was trained on, with the same dimensions
+    (HWM-Stand, -Walk and -Run share theirs): right for transfer, a mix-up otherwise."""
+
+
+def env_id_of(env: gym.Env) -> str | None:
+    """The registered id of `env` (None for an env made without gym.make)."""
+    spec = getattr(env, "spec", None)
+    return getattr(spec, "id", None)
 
 
 def check_observation(obs: Any, obs_dim: int) -> np.ndarray:
@@ -157,5 +169,12 @@ def read_agent_checkpoint(
     if dims != tuple(saved):
         raise ValueError(
             f"{path} was trained with obs/action dims {tuple(saved)}; this env has {dims}"
+        )
+    trained_on, here = meta.get("env_id"), env_id_of(env)  # (older checkpoints lack it)
+    if trained_on and here and trained_on != here:
+        warnings.warn(
+            f"{path} was trained on {trained_on}; loading it for {here}",
+            OtherEnvWarning,
+            stacklevel=3,
         )
     return tensors, meta

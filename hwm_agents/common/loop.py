@@ -18,7 +18,14 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from hwm_agents.common.agent import ActionRescaler, Agent, Callback, TrainEvent, check_total_steps
+from hwm_agents.common.agent import (
+    ActionRescaler,
+    Agent,
+    Callback,
+    TrainEvent,
+    check_total_steps,
+    env_id_of,
+)
 from hwm_agents.common.buffer import EpisodeReplayBuffer
 from hwm_agents.common.config import to_dict
 from hwm_agents.common.logging import CSVLogger, Progress
@@ -145,6 +152,7 @@ class ReplayAgent(Agent):
             "config": to_dict(self.config),
             "obs_dim": self.obs_dim,
             "action_dim": self.action_dim,
+            "env_id": env_id_of(self.env),
             "num_timesteps": self.num_timesteps,
             "num_updates": self.num_updates,
             "num_episodes": self.num_episodes,

@@ -43,6 +43,7 @@ from hwm_agents.common.agent import (
     check_box_env,
     check_observation,
     check_total_steps,
+    env_id_of,
     read_agent_checkpoint,
 )
 from hwm_agents.common.checkpoint import (
@@ -267,6 +268,7 @@ class SB3Agent(Agent):
             "config": to_dict(self.config),
             "obs_dim": self.obs_dim,
             "action_dim": self.action_dim,
+            "env_id": env_id_of(self.env),
             "action_low": space.low.tolist(),
             "action_high": space.high.tolist(),
             "num_timesteps": self.num_timesteps,
