@@ -232,6 +232,18 @@ def test_evaluation_is_recorded_in_the_card_and_manifest(library):
     record_evaluation([row], root=library)
     expert = load_expert("stand", root=library)  # the manifest was rewritten: still verified
     assert expert.meta["evaluation"]["rows"][0]["env_id"] == "HWM-Stand-v0"
+    # recording an evaluation blesses no other change: not the expert's recipe, nor its card
+    manifest = (library / "manifest.json").read_text()
+    for name in ("train.yaml", "policy.json"):
+        path = library / "stand" / name
+        original = path.read_bytes()
+        path.write_bytes(original.replace(b"stand", b"stand ", 1))
+        policy = (library / "stand" / "policy.json").read_bytes()
+        with pytest.raises(CheckpointError, match=f"stand/{name} has sha256"):
+            record_evaluation([row], root=library)
+        assert (library / "manifest.json").read_text() == manifest  # nothing was written
+        assert (library / "stand" / "policy.json").read_bytes() == policy
+        path.write_bytes(original)
 
 
 def test_reach_training_goals_cover_the_door_handle():

@@ -117,12 +117,25 @@ def format_table(rows: list[dict[str, Any]]) -> str:
 
 def record_evaluation(rows: list[dict[str, Any]], root: str | Path | None = None) -> None:
     """Write each expert's rows into its model card (`policy.json` meta "evaluation") and
-    rewrite the manifest, so the card carries the table docs/experts.md shows."""
+    re-record those files in the manifest, so the card carries the table docs/experts.md shows.
+    Every library file is checked against the manifest before anything is written: recording
+    an evaluation blesses no other change, and a refusal leaves the library as it was."""
     from hwm_agents.common.checkpoint import load_checkpoint, save_checkpoint
-    from hwm_agents.experts.library import POLICY, library_root, write_manifest
+    from hwm_agents.experts.library import (
+        POLICY,
+        library_files,
+        library_root,
+        verify_files,
+        write_manifest,
+    )
 
     root = Path(root) if root is not None else library_root()
-    for name in sorted({row["expert"] for row in rows}):
+    verify_files(root, library_files(root))
+    names = sorted({row["expert"] for row in rows})
+    policies = [
+        f"{name}/{POLICY}{suffix}" for name in names for suffix in (".json", ".safetensors")
+    ]
+    for name in names:
         path = root / name / POLICY
         tensors, meta = load_checkpoint(path)
         meta["evaluation"] = {
@@ -134,4 +147,4 @@ def record_evaluation(rows: list[dict[str, Any]], root: str | Path | None = None
             ],
         }
         save_checkpoint(path, tensors, meta)
-    write_manifest(root, {row["expert"] for row in rows})
+    write_manifest(root, files=policies)

@@ -58,20 +58,29 @@ def library_cards(root: str | Path | None = None) -> tuple[ExpertCard, ...]:
     return tuple(cards)
 
 
-def write_manifest(root: str | Path | None = None, experts: Iterable[str] | None = None) -> Path:
+def write_manifest(
+    root: str | Path | None = None,
+    experts: Iterable[str] | None = None,
+    *,
+    files: Iterable[str] | None = None,
+) -> Path:
     """Rewrite `manifest.json` with the sha256 of the files of the expert folders `experts`
-    (None: all of them). The other experts' files are first checked against the manifest, so
-    that publishing one expert cannot bless a modified file of another."""
+    (None: all of them), or only of `files` (paths under the library root, e.g.
+    "stand/policy.json"). Every other file is first checked against the manifest, so that
+    recording one change cannot bless a modified file elsewhere."""
     from hwm_agents.common.checkpoint import atomic_write_text
 
     root = Path(root) if root is not None else library_root()
     rewrite = None if experts is None else set(experts)
-    names = [
-        str(p.relative_to(root))
-        for p in sorted(root.glob("*/*"))
-        if p.is_file() and not p.name.startswith(".")
-    ]
-    kept = {n for n in names if rewrite is not None and Path(n).parts[0] not in rewrite}
+    only = None if files is None else set(files)
+    names = library_files(root)
+
+    def rewritten(name: str) -> bool:
+        if only is not None:
+            return name in only
+        return rewrite is None or Path(name).parts[0] in rewrite
+
+    kept = {n for n in names if not rewritten(n)}
     for name in sorted(kept):
         _verify(root, name)
     recorded = _recorded(root) if kept else {}
@@ -102,6 +111,23 @@ def _recorded(root: Path) -> dict[str, str]:
         if not isinstance(digest, str):
             raise CheckpointError(f"{manifest}: the sha256 of {name} is {digest!r}, not a string")
     return recorded
+
+
+def library_files(root: str | Path) -> list[str]:
+    """Every file of the library's expert folders, as paths under `root`."""
+    root = Path(root)
+    return [
+        str(p.relative_to(root))
+        for p in sorted(root.glob("*/*"))
+        if p.is_file() and not p.name.startswith(".")
+    ]
+
+
+def verify_files(root: str | Path, relatives: Iterable[str]) -> None:
+    """Refuse unless every library file `relatives` (paths under `root`) has the sha256 the
+    manifest records for it."""
+    for relative in relatives:
+        _verify(Path(root), relative)
 
 
 def _verify(root: Path, relative: str) -> None:
