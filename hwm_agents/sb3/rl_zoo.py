@@ -6,7 +6,8 @@
 `zoo/configs/rl_zoo/{ppo,sac}.yml` hold one entry per HWM env id; `rl_zoo_entry(config)` is
 what an entry must say for our config of that task (a test keeps the two in step). rl-zoo
 evaluates `policy_kwargs` (and a string `normalize`) as Python; `parse_python_kwargs` reads the
-same strings without running arbitrary code.
+subset our entries write (`dict(...)` calls of literals, lists, tuples, `nn.<activation>`, a
+leading minus) without running code, and refuses anything else (e.g. a `{...}` dict literal).
 """
 
 from __future__ import annotations
