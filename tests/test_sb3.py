@@ -3,6 +3,7 @@
 import inspect
 import json
 import math
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -342,3 +343,15 @@ def test_ppo_learns_target_with_normalization():
     after = agent.evaluate(TargetEnv(scale=5.0), episodes=20, seed=100).mean_return
     assert before < -4.0
     assert after > -1.0, f"PPO reached {after:.2f} (before: {before:.2f})"
+
+
+def test_a_budget_between_two_rollouts_says_what_will_run():
+    agent = SB3PPO(gym.make("Pendulum-v1"), **{**SMALL, "n_steps": 64, "batch_size": 32})
+    with pytest.warns(UserWarning, match="collects 64 env steps at a time: 100 more asked, 128"):
+        agent.learn(100)
+    assert agent.num_timesteps == 128
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        agent.learn(192)  # a whole rollout more: no warning
+        agent.learn(200)  # said once per agent: a job calls learn() at every evaluation
+    assert agent.num_timesteps == 256

@@ -22,6 +22,7 @@ from __future__ import annotations
 import abc
 import math
 import time
+import warnings
 from functools import partial
 from pathlib import Path
 from typing import Any, ClassVar
@@ -163,6 +164,7 @@ class SB3Agent(Agent):
         self.config = from_dict(self.CONFIG, {**to_dict(base), **overrides}) if overrides else base
         cfg = self.config
         self.env = env
+        self._told_overshoot = False  # whether learn() has said it overshoots a budget
         self.device = resolve_device(cfg.device)
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
@@ -237,6 +239,15 @@ class SB3Agent(Agent):
         remaining = total_steps - self.num_timesteps
         if remaining <= 0:
             return self
+        chunk = self._steps_per_collection()
+        if remaining % chunk and not self._told_overshoot:  # (once: a job calls learn often)
+            # SB3 stops after the collection that reaches the budget
+            self._told_overshoot = True
+            warnings.warn(
+                f"{self.KIND} collects {chunk} env steps at a time: {remaining} more asked, "
+                f"{-(-remaining // chunk) * chunk} will run",
+                stacklevel=2,
+            )
         logger = CSVLogger(Path(log_dir) / "train.csv") if log_dir is not None else None
         bar = Progress(total_steps, self.num_timesteps, progress, self.KIND)
         events = _EpisodeEvents(self, callback, logger, bar)
@@ -251,6 +262,10 @@ class SB3Agent(Agent):
             # rather than from that stale observation.
             self.model._last_obs = None
         return self
+
+    def _steps_per_collection(self) -> int:
+        """Env steps SB3 collects between two looks at the budget (every env steps once)."""
+        return self.config.n_envs
 
     # --- checkpoints ----------------------------------------------------------------------------
     @abc.abstractmethod
@@ -351,6 +366,9 @@ class SB3PPO(SB3Agent):
 
     def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"optimizer": self.model.policy.optimizer}
+
+    def _steps_per_collection(self) -> int:
+        return self.config.n_steps * self.config.n_envs  # whole rollouts
 
 
 def _act_at_random_only_before(model: SAC, step: int) -> None:
