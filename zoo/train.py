@@ -104,8 +104,9 @@ def _run_job(
             log(f"{out}: finished already, skipped")
             return record
     ckpt = out / "checkpoint"
-    if record is not None and not checkpoint_exists(ckpt):  # (a record is only written
-        # beside a checkpoint) starting over would replace the recorded run's logs by another's
+    # a record is written only beside a checkpoint: without one, starting over would replace the
+    # recorded run's logs by another run's
+    if record is not None and not checkpoint_exists(ckpt):
         raise ValueError(
             f"{out}: holds a run recorded to step {record.get('num_timesteps')}, but its "
             "checkpoint is gone, so it cannot resume; choose another --out (or remove the folder "
