@@ -15,6 +15,7 @@ import pytest
 import torch
 
 import hwm_envs  # noqa: F401
+from hwm_agents.common.checkpoint import CheckpointError
 from hwm_agents.common.config import ConfigError
 from hwm_agents.experts import load_library
 from hwm_agents.hierarchical import MetaWorldAgent, MetaWorldConfig, PlanPolicy
@@ -469,7 +470,7 @@ def test_save_load_resumes_with_gate_plan_and_expert_check(tmp_path):
     library = load_library(agent.expert_names)
     first = library[agent.expert_names[0]]
     first.layers[0][1].add_(0.01)  # the same expert name, other weights
-    with pytest.raises(ValueError, match="differ from those"):
+    with pytest.raises(CheckpointError, match=r"experts \['\w+'\] differ from those"):
         MetaWorldAgent.load(path, gym.make("HWM-Door-v0"), library=library)
 
 

@@ -56,6 +56,8 @@ def restoring(path: str | os.PathLike[str]) -> Iterator[None]:
     becomes a CheckpointError naming the file instead of torch's traceback."""
     try:
         yield
+    except CheckpointError:  # already says what is wrong
+        raise
     except (RuntimeError, KeyError, ValueError) as err:
         raise CheckpointError(f"{path} does not fit its own config: {err}") from None
 

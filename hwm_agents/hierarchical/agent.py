@@ -49,7 +49,7 @@ import numpy as np
 import torch
 
 from hwm_agents.common.agent import check_observation
-from hwm_agents.common.checkpoint import load_optimizer_state, optimizer_state
+from hwm_agents.common.checkpoint import CheckpointError, load_optimizer_state, optimizer_state
 from hwm_agents.common.config import from_dict, to_dict
 from hwm_agents.common.logging import CSVLogger
 from hwm_agents.experts.policy import ExpertPolicy
@@ -453,7 +453,7 @@ class MetaWorldAgent(TDMPC2):
         digests = {e.name: expert_digest(e) for e in self.experts}
         if digests != meta["experts"]:
             changed = sorted(k for k in meta["experts"] if digests.get(k) != meta["experts"][k])
-            raise ValueError(
+            raise CheckpointError(
                 f"experts {changed} differ from those this agent learned with "
                 "(their weights changed since the checkpoint was written)"
             )
