@@ -165,11 +165,12 @@ class EmbeddingPlanner:
         """(len(texts), len(cards)) cosine scores: each card's best text against each text."""
         return self._best_of(texts, [card.texts for card in check_cards(cards)])
 
-    def _instruction_scores(self, text: str, cards: tuple[ExpertCard, ...]) -> np.ndarray:
+    def _instruction_scores(
+        self, text: str, clauses: list[Clause], cards: tuple[ExpertCard, ...]
+    ) -> np.ndarray:
         """cos(the instruction less its clauses that forbid things, card texts): a forbidding
         clause scores highest what it forbids. Zeros (uniform w) when every clause forbids
-        something: nothing then says what to do."""
-        clauses = split_clauses(text)
+        something: nothing then says what to do. `clauses`: `split_clauses(text)`."""
         if all(c.negated for c in clauses):
             return np.zeros(len(cards))
         if any(c.negated for c in clauses):
@@ -180,7 +181,7 @@ class EmbeddingPlanner:
         """w = softmax(cos(instruction, card texts) / τ) over `cards`."""
         text = check_instruction(instruction)
         cards = check_cards(cards)
-        sims = self._instruction_scores(text, cards)
+        sims = self._instruction_scores(text, split_clauses(text), cards)
         return softmax_weights([c.name for c in cards], sims, self.temperature)
 
     def plan(
@@ -209,7 +210,7 @@ class EmbeddingPlanner:
         affirmative = [c.text for c in clauses if not c.negated]
         forbids_only = not affirmative  # "Do not walk.": one uniform step, flagged below
         affirmative = affirmative or [text]
-        instruction_sims = self._instruction_scores(text, cards)
+        instruction_sims = self._instruction_scores(text, clauses, cards)
         # One clause is the whole instruction: score it as such, so its step weights equal w.
         sims = (
             instruction_sims[None]

@@ -108,19 +108,24 @@ def read_run(job: Job) -> dict[str, Any]:
 SHOWN = ("partial", "failed", "to evaluate again")  # runs shown, marked, when none finished
 
 
+def _finished_and_shown(runs: list[dict[str, Any]]) -> tuple[list[dict], list[dict]]:
+    """The finished runs, and the shown ones that have an evaluation."""
+    finished = [r for r in runs if r["status"] == "finished"]
+    return finished, [r for r in runs if r["status"] in SHOWN and r["curve"]["step"]]
+
+
 def used_runs(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The runs a cell (and its curve) is computed from: the finished seeds, else the shown
     ones with an evaluation."""
-    finished = [r for r in runs if r["status"] == "finished"]
-    return finished or [r for r in runs if r["status"] in SHOWN and r["curve"]["step"]]
+    finished, shown = _finished_and_shown(runs)
+    return finished or shown
 
 
 def _summary(entry: str, task: str, budget: int, runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Mean ± population std (ddof 0) over the finished seeds (or, marked, over partial ones
     when none finished); success pooled over their last evaluations' episodes."""
-    finished = [r for r in runs if r["status"] == "finished"]
-    partial = [r for r in runs if r["status"] in SHOWN and r["curve"]["step"]]
-    use = used_runs(runs)
+    finished, partial = _finished_and_shown(runs)
+    use = finished or partial
     failed = any(r["status"] == "failed" for r in runs)
     again = any(r["status"] == "to evaluate again" for r in runs)
     status = (
